@@ -320,6 +320,17 @@ impl OrientationFilter {
         DVec3::from_array(self.vqf.bias_estimate().0)
     }
 
+    /// Replaces the filter's gyroscope bias estimate (sensor frame, rad/s) and its
+    /// uncertainty (standard deviation per axis, rad/s), e.g. after the input has been
+    /// corrected by a bias measured over a still period: the filter's own estimate,
+    /// learnt from the same data, is then reset to zero with the measurement's
+    /// uncertainty, or both corrections would be subtracted.
+    pub fn set_gyro_bias(&mut self, bias_rad_s: DVec3, sigma_rad_s: f64) {
+        if bias_rad_s.is_finite() && sigma_rad_s.is_finite() && sigma_rad_s > 0.0 {
+            self.vqf.set_bias_estimate(bias_rad_s.to_array(), Some(sigma_rad_s));
+        }
+    }
+
     /// A sensor-frame specific force rotated into the earth frame with gravity
     /// ([`GRAVITY_MPS2`], along earth +z) removed: the node's free acceleration (m/s^2).
     ///

@@ -55,9 +55,11 @@
 
 mod bank;
 mod matrix;
+mod replay;
 
 pub use bank::{NodeMotion, PairFilterBank};
 pub use matrix::Mat;
+pub use replay::{ReplayPairEkf, REPLAY_WINDOW_S};
 
 use glam::{DQuat, DVec3};
 use matrix::Vector;
@@ -169,6 +171,30 @@ impl Default for BiasModel {
     }
 }
 
+/// Two-sided CUSUM test on the normalised range innovations (see
+/// [`PairEkfConfig::disagreement`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DisagreementTest {
+    /// Allowance per range, in standard deviations of the innovation: innovations below
+    /// it never accumulate.
+    pub drift: f64,
+    /// Alarm level of the cumulative sum, in standard deviations.
+    pub threshold: f64,
+    /// Innovations are clipped to ± this many standard deviations first, so that one
+    /// gross outlier (which the gate refuses) cannot raise the alarm alone.
+    pub clip: f64,
+}
+
+impl Default for DisagreementTest {
+    /// Drift 0.5σ, alarm at 6σ, clip at 3σ: a filter off by 2σ on every range alarms
+    /// at the fourth range (0.16 s at 25 Hz), off by 3σ or more at the third; zero-mean
+    /// Gaussian noise only after thousands of ranges. In the realistic simulation,
+    /// clipping at 3σ, 4σ or not at all did equally well.
+    fn default() -> Self {
+        DisagreementTest { drift: 0.5, threshold: 6.0, clip: 3.0 }
+    }
+}
+
 /// Settings of one pair filter.
 #[non_exhaustive]
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -177,8 +203,10 @@ pub struct PairEkfConfig {
     pub noise_i: SensorNoise,
     /// Input noise of node j.
     pub noise_j: SensorNoise,
-    /// Gravity in the world frame, m/s²: `(0, 0, −g)` for the z-up frame VQF uses.
-    /// Only used to recover the specific force for the orientation term.
+    /// Gravity in the world frame of the accelerations given to the filter, m/s²;
+    /// default `(0, 0, −g)`, VQF's z-up earth frame. Only used to recover the specific
+    /// force for the orientation term. The pipeline feeds model-world (y-up)
+    /// accelerations and sets `(0, −g, 0)`.
     pub gravity_world_mps2: DVec3,
     /// Initial per-axis position uncertainty, m: how far the wearer's actual T-pose
     /// may be from the body model's.
@@ -188,8 +216,13 @@ pub struct PairEkfConfig {
     /// Relative acceleration bias model; `None` pins the bias at zero (the paper's
     /// 6-state model).
     pub acceleration_bias: Option<BiasModel>,
-    /// Mahalanobis gate on the normalised innovation squared (1 dof): 12 ≈ 3.5σ, a
-    /// 0.05 % false rejection rate for Gaussian noise.
+    /// Mahalanobis gate on the normalised innovation squared (1 dof). Default 50 (7σ):
+    /// it only has to catch gross outliers (multipath, corrupted exchanges; the
+    /// plausibility gate before it takes the wildest). A run of moderate disagreement
+    /// is [`PairEkfConfig::disagreement`]'s business. In the realistic simulation
+    /// (`tests/realistic.rs`) the earlier 12 (3.5σ) refused good ranges in fast
+    /// swings (RMSE 0.799 of raw's vs 0.783 at 50; 25: 0.812); 100 and no gate did as
+    /// well as 50.
     pub gate_nis: f64,
     /// After this many ranges rejected in a row the filter assumes it lost track: it
     /// widens its radial uncertainty and takes the next range past the gate (0.2 s at
@@ -205,10 +238,11 @@ pub struct PairEkfConfig {
     /// Body parts move back and forth around each other, so over seconds their
     /// relative velocity averages to zero; this prior stops the unobserved
     /// (tangential) velocity from drifting and, through the model, lets the ranges
-    /// inform every axis of the acceleration bias. Default 0.5 m/s at 25 Hz: applied
-    /// that often it acts like a velocity decay of ≈1 s that also teaches the bias
-    /// (1.0 let the direction wander more in the acceptance simulation). See
-    /// `ARCHITECTURE.md`.
+    /// inform every axis of the acceleration bias. Default 1.0 m/s at 25 Hz: applied
+    /// that often it acts like a velocity decay of a few seconds that also teaches the
+    /// bias. 0.5 m/s (the earlier default) holds real limb speeds back: in the
+    /// realistic simulation of walks and martial arts, 0.7 and 1.5 m/s did slightly
+    /// worse than 1.0, none at all far worse. See `ARCHITECTURE.md`.
     pub velocity_prior_std_mps: Option<f64>,
     /// Cap on the tangential position uncertainty, as a fraction of ‖x‖, or `None`.
     /// Ranges only observe ‖x‖; past a direction uncertainty of ~30° the EKF's
@@ -227,6 +261,14 @@ pub struct PairEkfConfig {
     /// update keeps the last good direction and the range-rate update is skipped.
     /// Two mounts cannot be closer than the nodes' thickness anyway.
     pub min_distance_m: f64,
+    /// Reacquire when the ranges disagree with the filter persistently on one side,
+    /// or `None`. The gate catches single wild ranges; a filter whose direction has
+    /// drifted instead sees a run of moderate innovations of one sign that the gate
+    /// lets through one by one while the error stays (in the realistic simulation,
+    /// 20–45 cm for half a second on a wrist–knee pair). A CUSUM test spots the run:
+    /// the filter then widens its position and velocity uncertainty and takes the
+    /// range, as after [`PairEkfConfig::max_consecutive_rejections`].
+    pub disagreement: Option<DisagreementTest>,
 }
 
 impl Default for PairEkfConfig {
@@ -238,13 +280,14 @@ impl Default for PairEkfConfig {
             initial_position_std_m: 0.1,
             initial_velocity_std_mps: 0.1,
             acceleration_bias: Some(BiasModel::default()),
-            gate_nis: 12.0,
+            gate_nis: 50.0,
             max_consecutive_rejections: 5,
             velocity_damping_time_s: None,
-            velocity_prior_std_mps: Some(0.5),
+            velocity_prior_std_mps: Some(1.0),
             max_tangential_std_ratio: Some(0.2),
             range_rate_from_differences: false,
             min_distance_m: 0.02,
+            disagreement: Some(DisagreementTest::default()),
         }
     }
 }
@@ -344,6 +387,8 @@ pub struct PairEkf {
     /// Last fused range, m, and its variance, m², for the range-rate difference.
     last_range: Option<(f64, f64)>,
     rejections: u32,
+    /// CUSUM of normalised range innovations above / below zero.
+    cusum: (f64, f64),
 }
 
 impl PairEkf {
@@ -368,6 +413,7 @@ impl PairEkf {
             since_range_s: 0.0,
             last_range: None,
             rejections: 0,
+            cusum: (0.0, 0.0),
         })
     }
 
@@ -500,6 +546,11 @@ impl PairEkf {
         Ok(())
     }
 
+    /// Puts back a relative orientation (after a replay rebuilt the state).
+    pub(crate) fn restore_relative_orientation(&mut self, q_ij: DQuat) {
+        self.q_ij = q_ij;
+    }
+
     /// Fuses a range of the pair, m, with its variance, m² (calibrated and gated
     /// before; see [`LinkCondition::range_variance_m2`]). With
     /// [`PairEkfConfig::range_rate_from_differences`] a fused range is followed by a
@@ -514,10 +565,16 @@ impl PairEkf {
         let h = state_vec(u, DVec3::ZERO, DVec3::ZERO);
         let innovation = distance_m - length;
         let previous = self.last_range.map(|r| (r, self.since_range_s));
-        let mut outcome = self.scalar_update(&h, innovation, variance_m2)?;
+        let z = innovation / (self.p.quadratic_form(&h) + variance_m2).sqrt();
+        let disagrees = self.disagreement_alarm(z);
+        let mut outcome = if disagrees {
+            UpdateOutcome::Rejected { innovation, nis: f64::INFINITY }
+        } else {
+            self.scalar_update(&h, innovation, variance_m2)?
+        };
         if let UpdateOutcome::Rejected { nis, .. } = outcome {
             self.rejections += 1;
-            if self.rejections <= self.config.max_consecutive_rejections {
+            if !disagrees && self.rejections <= self.config.max_consecutive_rejections {
                 return Ok(UpdateOutcome::Rejected { innovation, nis });
             }
             // Lost track: make the radial uncertainty cover the innovation, then fuse.
@@ -527,6 +584,7 @@ impl PairEkf {
             for k in 3..6 {
                 self.p.0[k][k] += sv;
             }
+            self.cusum = (0.0, 0.0);
             match self.apply(&h, innovation, variance_m2) {
                 Ok(()) => outcome = UpdateOutcome::Reacquired { innovation },
                 Err(e) => {
@@ -674,6 +732,18 @@ impl PairEkf {
         Ok(UpdateOutcome::Accepted { innovation, nis })
     }
 
+    /// Feeds one normalised range innovation to the CUSUM test; true when it alarms.
+    fn disagreement_alarm(&mut self, z: f64) -> bool {
+        let Some(test) = self.config.disagreement else { return false };
+        if !z.is_finite() {
+            return false;
+        }
+        let z = z.clamp(-test.clip, test.clip);
+        let (up, down) = self.cusum;
+        self.cusum = ((up + z - test.drift).max(0.0), (down - z - test.drift).max(0.0));
+        self.cusum.0 > test.threshold || self.cusum.1 > test.threshold
+    }
+
     /// Kalman step with the Joseph form `P = (I − K h) P (I − K h)ᵀ + r K Kᵀ`, which
     /// stays a covariance under rounding; commits only a finite result.
     fn apply(&mut self, h: &StateVec, innovation: f64, variance: f64) -> Result<(), EkfError> {
@@ -732,7 +802,8 @@ fn validate(c: &PairEkfConfig) -> Result<(), EkfError> {
         && c.velocity_prior_std_mps.is_none_or(|s| s.is_finite() && s > 0.0)
         && c.max_tangential_std_ratio.is_none_or(|r| r.is_finite() && r > 0.0)
         && c.acceleration_bias.is_none_or(|m| non_negative(m.initial_std_mps2) && non_negative(m.random_walk_mps2_per_sqrt_s))
-        && non_negative(c.min_distance_m);
+        && non_negative(c.min_distance_m)
+        && c.disagreement.is_none_or(|d| d.drift.is_finite() && d.drift >= 0.0 && d.threshold.is_finite() && d.threshold > 0.0 && d.clip > 0.0);
     if ok {
         Ok(())
     } else {

@@ -30,7 +30,7 @@ use crate::calibration::{estimate_imu_offsets, ImuOffsets, StillPeriodLimits};
 use crate::features::{self, MODEL_INPUT_LEN};
 use crate::frames::EARTH_TO_MODEL_WORLD;
 use crate::orientation::OrientationFilter;
-use crate::pair_ekf::{PairEkf, PairEkfConfig};
+use crate::pair_ekf::{PairEkf, PairEkfConfig, ReplayPairEkf, MAX_PREDICT_DT_S};
 use crate::timing::{ClockMap, SeqEvent, SeqTracker, Unwrap32};
 use crate::uwb::gating::PlausibleRanges;
 use crate::uwb::range_calibration::RangeCalibration;
@@ -128,6 +128,19 @@ struct NodeSample {
     acc_mps2: DVec3,
 }
 
+/// Longest gap in a node's IMU stream (node time, s) that is bridged with interpolated
+/// samples. A lost 40 ms frame (4 samples) is the common case: the gateway forwards
+/// only the UWB frames it heard, and 1–5 % of them are lost. Skipping the missing
+/// samples would leave a hole in the gyro integration of the rotation made meanwhile,
+/// 6° for a wrist swinging at 150°/s, which VQF 6D never recovers in heading. A gap
+/// longer than this (a node out of range) is not guessed at.
+pub const MAX_BRIDGED_GAP_S: f64 = 0.25;
+
+/// Uncertainty of a gyro bias measured by the still step, rad/s per axis (0.05°/s):
+/// the mean of ≥ 1.2 s of samples with 4.3 mdps/√Hz of noise is good to a few mdps;
+/// this leaves VQF's motion bias estimation room for the slow drift after it.
+const STILL_BIAS_SIGMA_RAD_S: f64 = 0.05 * core::f64::consts::PI / 180.0;
+
 /// Seconds of processed samples kept per node: covers interpolation, calibration
 /// windows (a still period or T-pose of a few seconds) and plots.
 const HISTORY_S: f64 = 12.0;
@@ -148,6 +161,11 @@ struct Node {
     status: Option<Status>,
     reboots: u32,
     imu_samples: u64,
+    /// Samples synthesised to bridge gaps (see [`MAX_BRIDGED_GAP_S`]).
+    imu_bridged: u64,
+    /// Newest sample fed to the filter: node time (µs, unwrapped), gyro (rad/s) and
+    /// accelerometer (m/s²) before offsets.
+    last_input: Option<(i64, DVec3, DVec3)>,
     first_sample_host_s: Option<f64>,
 }
 
@@ -168,6 +186,8 @@ impl Node {
             status: None,
             reboots: 0,
             imu_samples: 0,
+            imu_bridged: 0,
+            last_input: None,
             first_sample_host_s: None,
         }
     }
@@ -182,7 +202,60 @@ impl Node {
         self.status_seq.reset();
         self.filter = OrientationFilter::new(1.0 / imu_rate_hz);
         self.newest_node_us = None;
+        self.last_input = None;
         self.reboots += 1;
+    }
+
+    /// Feeds one sample (before offsets) to the filter and, once the clock map has
+    /// data, the history.
+    ///
+    /// The filter gets the mean of this and the previous gyro sample. VQF integrates
+    /// each rate over the sample period before it (a rectangle rule); fed the
+    /// instantaneous rate at the end of that period, its orientation runs half a
+    /// sample (5 ms) ahead of the sample's time stamp, 1.2° at 250°/s (measured in
+    /// `tests/realistic.rs`). The mean of the two rates is the trapezoid rule: the
+    /// orientation then belongs to the sample's own time, as the history records it.
+    fn process(&mut self, node_us: i64, gyr_raw: DVec3, acc_raw: DVec3) {
+        let offsets = self.calibration.offsets;
+        let gyr = offsets.correct_gyr_rad_s(gyr_raw);
+        let acc = offsets.correct_acc_mps2(acc_raw);
+        let gyr_interval = match self.last_input {
+            Some((_, prev, _)) => 0.5 * (offsets.correct_gyr_rad_s(prev) + gyr),
+            None => gyr,
+        };
+        self.filter.update(gyr_interval, acc);
+        self.last_input = Some((node_us, gyr_raw, acc_raw));
+        self.imu_samples += 1;
+        let Some(host_s) = self.clock.to_host(node_us as f64 * 1e-6) else { return };
+        let sample = NodeSample {
+            host_s,
+            quat_sensor_to_earth: self.filter.quat_sensor_to_earth(),
+            free_acc_earth: self.filter.free_acc_earth_mps2(acc),
+            gyr_rad_s: gyr,
+            acc_mps2: acc,
+        };
+        if self.history.back().is_some_and(|b| b.host_s >= sample.host_s) {
+            return; // clock map moved backwards by jitter: keep the history monotonic
+        }
+        self.first_sample_host_s.get_or_insert(sample.host_s);
+        self.history.push_back(sample);
+    }
+
+    /// Bridges missing samples between the last one fed and the next one (`node_us`,
+    /// raw values) by linear interpolation, on the nominal sample grid.
+    fn bridge_gap(&mut self, node_us: i64, gyr_raw: DVec3, acc_raw: DVec3, period_us: f64) {
+        let Some((last_us, last_gyr, last_acc)) = self.last_input else { return };
+        let gap_us = (node_us - last_us) as f64;
+        if gap_us < 1.5 * period_us || gap_us > MAX_BRIDGED_GAP_S * 1e6 {
+            return;
+        }
+        let missing = (gap_us / period_us).round() as i64 - 1;
+        for k in 1..=missing {
+            let w = k as f64 / (missing + 1) as f64;
+            let t_us = last_us + (gap_us * w).round() as i64;
+            self.process(t_us, last_gyr.lerp(gyr_raw, w), last_acc.lerp(acc_raw, w));
+            self.imu_bridged += 1;
+        }
     }
 
     fn newest_host_s(&self) -> Option<f64> {
@@ -254,7 +327,7 @@ pub struct RangeCounters {
 
 #[derive(Debug)]
 struct PairState {
-    ekf: Option<PairEkf>,
+    ekf: Option<ReplayPairEkf>,
     last_range_host_s: Option<f64>,
     raw_distance_m: f64,
     quality: u8,
@@ -265,10 +338,43 @@ struct PairState {
 /// A range waiting for the frame clock to reach its time.
 #[derive(Debug, Clone, Copy)]
 struct PendingRange {
+    /// When the range was measured, host time line, s ([`RoundClock`]).
     host_s: f64,
     pair: Pair,
     distance_m: f64,
     quality: u8,
+}
+
+/// Host time of each recent ranging round, from the nodes' IMU samples.
+///
+/// A node's frame of round `r` carries the IMU samples read just before its slot and
+/// then its ranging report for `r`, so when the report arrives the node's newest sample
+/// marks its slot in `r` on the pipeline's time line to within a sample period. The
+/// mean over the nodes that reported is the round's time, to a few ms: what a range
+/// labelled with round `r` is stamped with, instead of its arrival 40–90 ms later.
+#[derive(Debug, Clone, Default)]
+struct RoundClock {
+    /// (round, sum of slot times, count), indexed by `round % ROUND_SLOTS`.
+    slots: [(u16, f64, u32); ROUND_SLOTS],
+}
+
+/// Rounds remembered by [`RoundClock`] (0.64 s at 25 Hz: ranges are solved within 3).
+const ROUND_SLOTS: usize = 16;
+
+impl RoundClock {
+    fn observe(&mut self, round: u16, host_s: f64) {
+        let slot = &mut self.slots[round as usize % ROUND_SLOTS];
+        if slot.0 != round || slot.2 == 0 {
+            *slot = (round, 0.0, 0);
+        }
+        slot.1 += host_s;
+        slot.2 += 1;
+    }
+
+    fn time_of(&self, round: u16) -> Option<f64> {
+        let (r, sum, n) = self.slots[round as usize % ROUND_SLOTS];
+        (r == round && n > 0).then(|| sum / f64::from(n))
+    }
 }
 
 /// Packets in, frames out. See the module docs.
@@ -280,6 +386,7 @@ pub struct Pipeline {
     ranging: BroadcastRanging,
     plausible: PlausibleRanges,
     pending_ranges: Vec<PendingRange>,
+    rounds: RoundClock,
     next_frame_s: Option<f64>,
     ready: VecDeque<Frame>,
     decode_errors: Vec<(&'static str, u64)>,
@@ -305,6 +412,10 @@ impl Pipeline {
             return Err(PipelineError::Rate);
         }
         let body = uip_body::Body::canonical().and_then(|b| b.scaled_to_height(h)).map_err(|e| PipelineError::Body(e.to_string()))?;
+        // The pair filters get model-world (y up) accelerations; their orientation-error
+        // term needs gravity in that frame, not in VQF's z-up one.
+        let mut config = config;
+        config.ekf.gravity_world_mps2 = -crate::frames::MODEL_UP * crate::orientation::GRAVITY_MPS2;
         let global = body.forward_kinematics(&Pose::rest(DVec3::ZERO));
         let poses = body.sensor_poses(&global);
         let tpose_mounts_m = core::array::from_fn(|i| poses[i].position_m);
@@ -327,6 +438,7 @@ impl Pipeline {
             pairs,
             ranging: BroadcastRanging::new(),
             pending_ranges: Vec::new(),
+            rounds: RoundClock::default(),
             next_frame_s: None,
             ready: VecDeque::new(),
             decode_errors: Vec::new(),
@@ -424,6 +536,7 @@ impl Pipeline {
             node.reboot(rate);
             node.unwrap.unwrap(batch.sample_time_us(last));
         }
+        let period_us = 1e6 / rate;
         for (i, s) in samples.iter().enumerate() {
             let node_us = node.unwrap.unwrap(batch.sample_time_us(i));
             if node.newest_node_us.is_some_and(|n| node_us <= n) {
@@ -431,36 +544,15 @@ impl Pipeline {
             }
             node.newest_node_us = Some(node_us);
             // The last sample of the batch is the freshest: the one the link delay
-            // applies to.
-            if i == last {
+            // applies to. Provisional until the clock map has data; refined as batches
+            // arrive.
+            if i == last || node.clock.to_host(0.0).is_none() {
                 node.clock.observe(node_us as f64 * 1e-6, host_s);
             }
-            let offsets = node.calibration.offsets;
-            let gyr = offsets.correct_gyr_rad_s(DVec3::new(s.gyr[0] as f64, s.gyr[1] as f64, s.gyr[2] as f64) * gyr_scale);
-            let acc = offsets.correct_acc_mps2(DVec3::new(s.acc[0] as f64, s.acc[1] as f64, s.acc[2] as f64) * acc_scale);
-            node.filter.update(gyr, acc);
-            let q = node.filter.quat_sensor_to_earth();
-            let free_earth = node.filter.free_acc_earth_mps2(acc);
-            node.imu_samples += 1;
-            if i != last {
-                // Provisional time until the clock map has data; refined as batches arrive.
-                if node.clock.to_host(0.0).is_none() {
-                    node.clock.observe(node_us as f64 * 1e-6, host_s);
-                }
-            }
-            let Some(sample_host_s) = node.clock.to_host(node_us as f64 * 1e-6) else { continue };
-            let sample = NodeSample {
-                host_s: sample_host_s,
-                quat_sensor_to_earth: q,
-                free_acc_earth: free_earth,
-                gyr_rad_s: gyr,
-                acc_mps2: acc,
-            };
-            if node.history.back().is_some_and(|b| b.host_s >= sample.host_s) {
-                continue; // clock map moved backwards by jitter: keep the history monotonic
-            }
-            node.first_sample_host_s.get_or_insert(sample.host_s);
-            node.history.push_back(sample);
+            let gyr = DVec3::new(s.gyr[0] as f64, s.gyr[1] as f64, s.gyr[2] as f64) * gyr_scale;
+            let acc = DVec3::new(s.acc[0] as f64, s.acc[1] as f64, s.acc[2] as f64) * acc_scale;
+            node.bridge_gap(node_us, gyr, acc, period_us);
+            node.process(node_us, gyr, acc);
         }
         while node.history.front().is_some_and(|f| host_s - f.host_s > HISTORY_S) {
             node.history.pop_front();
@@ -474,9 +566,13 @@ impl Pipeline {
         }
         node.last_heard_host_s = Some(host_s);
         let t = node.newest_host_s().unwrap_or(host_s);
+        if node.newest_host_s().is_some() {
+            self.rounds.observe(report.round, t);
+        }
         if let Ok(ranges) = self.ranging.push(id, report) {
             for r in ranges {
-                self.queue_range(r, t);
+                let at = self.rounds.time_of(r.round).unwrap_or(t);
+                self.queue_range(r, at);
             }
         }
     }
@@ -488,10 +584,15 @@ impl Pipeline {
         }
         node.last_heard_host_s = Some(host_s);
         let t = node.newest_host_s().unwrap_or(host_s);
+        // The report rides in the node's frame of the round after the one it is about.
+        if node.newest_host_s().is_some() {
+            self.rounds.observe(report.round.wrapping_add(1), t);
+        }
+        let at = self.rounds.time_of(report.round).unwrap_or(t);
         for e in report.entries() {
             if let Some(pair) = Pair::new(id, e.peer) {
                 let r = RawRange { pair, distance_m: e.distance_mm as f64 * 1e-3, quality: e.quality, round: report.round };
-                self.queue_range(r, t);
+                self.queue_range(r, at);
             }
         }
     }
@@ -550,14 +651,14 @@ impl Pipeline {
                 }
                 break;
             }
-            let frame = self.make_frame(t, dt);
+            let frame = self.make_frame(t);
             self.ready.push_back(frame);
             self.next_frame_s = Some(t + dt);
         }
         self.ready.len()
     }
 
-    fn make_frame(&mut self, t: f64, dt: f64) -> Frame {
+    fn make_frame(&mut self, t: f64) -> Frame {
         let mut ori_world = [DQuat::IDENTITY; SENSOR_COUNT];
         let mut acc_world = [DVec3::ZERO; SENSOR_COUNT];
         let mut node_stale = [true; SENSOR_COUNT];
@@ -577,8 +678,13 @@ impl Pipeline {
             let state = &mut self.pairs[pair.index()];
             if let Some(ekf) = state.ekf.as_mut() {
                 if !(node_stale[i] && node_stale[j]) {
+                    if t - ekf.time_s() > MAX_PREDICT_DT_S {
+                        // Both nodes were gone too long to predict through: start over.
+                        state.ekf = None;
+                        continue;
+                    }
                     // Non-finite accelerations are refused with the state kept.
-                    let _ = ekf.predict(dt, acc_world[i], acc_world[j]);
+                    let _ = ekf.predict_to(t, acc_world[i], acc_world[j]);
                     let _ = ekf.set_orientations(ori_world[i], ori_world[j]);
                 }
             }
@@ -591,12 +697,12 @@ impl Pipeline {
                 None => {
                     let (a, b) = (r.pair.a().index(), r.pair.b().index());
                     let dir = (self.tpose_mounts_m[b] - self.tpose_mounts_m[a]).normalize_or(DVec3::X);
-                    state.ekf = PairEkf::new(dir * r.distance_m.max(0.05), self.config.ekf).ok();
+                    state.ekf = PairEkf::new(dir * r.distance_m.max(0.05), self.config.ekf).ok().map(|f| ReplayPairEkf::new(f, t));
                     state.counters.accepted += 1;
                     state.last_range_host_s = Some(r.host_s);
                 }
                 Some(ekf) => {
-                    if ekf.update_range(r.distance_m, sigma * sigma).is_ok_and(|o| o.is_fused()) {
+                    if ekf.update_range(r.host_s, r.distance_m, sigma * sigma).is_ok_and(|o| o.is_fused()) {
                         state.counters.accepted += 1;
                         state.last_range_host_s = Some(r.host_s);
                     } else {
@@ -611,8 +717,8 @@ impl Pipeline {
         let mut raw_distance_m = [f64::NAN; PAIR_COUNT];
         for (k, state) in self.pairs.iter().enumerate() {
             if let Some(ekf) = &state.ekf {
-                distance_m[k] = ekf.distance_m();
-                distance_var_m2[k] = ekf.distance_variance_m2();
+                distance_m[k] = ekf.filter().distance_m();
+                distance_var_m2[k] = ekf.filter().distance_variance_m2();
             }
             if let Some(last) = state.last_range_host_s {
                 distance_age_s[k] = (t - last).max(0.0);
@@ -631,6 +737,14 @@ impl Pipeline {
     #[must_use]
     pub fn calibration(&self, id: SensorId) -> NodeCalibration {
         self.nodes[id.index()].calibration
+    }
+
+    /// Offset from a node's clock to host time in force, s (`host = node + offset`): the
+    /// windowed minimum of `arrival − node time`, so it includes the link's minimum
+    /// latency (see [`crate::timing::ClockMap`]). `None` before the node's first batch.
+    #[must_use]
+    pub fn clock_offset_s(&self, id: SensorId) -> Option<f64> {
+        self.nodes[id.index()].clock.to_host(0.0)
     }
 
     /// Replaces a node's calibration (e.g. restored from a recording). Applies to samples
@@ -657,6 +771,7 @@ impl Pipeline {
                 uwb_packets: n.uwb_seq.received,
                 uwb_lost: n.uwb_seq.lost,
                 imu_samples: n.imu_samples,
+                imu_bridged: n.imu_bridged,
                 imu_rate_hz: span,
                 last_heard_s_ago: n.last_heard_host_s.map(|t| (now_s - t).max(0.0)),
                 status: n.status,
@@ -673,7 +788,7 @@ impl Pipeline {
                 ranges: p.ranges,
                 counters: p.counters,
                 raw_distance_m: p.raw_distance_m,
-                distance_m: p.ekf.as_ref().map(|e| e.distance_m()),
+                distance_m: p.ekf.as_ref().map(|e| e.filter().distance_m()),
                 quality: p.quality,
                 age_s: p.last_range_host_s.map(|t| (now_s - t).max(0.0)),
             }
@@ -709,8 +824,10 @@ pub struct NodeStats {
     pub uwb_packets: u64,
     /// Ranging reports missing.
     pub uwb_lost: u64,
-    /// IMU samples processed.
+    /// IMU samples processed (bridged ones included).
     pub imu_samples: u64,
+    /// IMU samples interpolated across gaps of lost batches ([`MAX_BRIDGED_GAP_S`]).
+    pub imu_bridged: u64,
     /// Measured sample rate over the history, Hz.
     pub imu_rate_hz: Option<f64>,
     /// Seconds since anything was heard.
@@ -895,6 +1012,11 @@ impl Pipeline {
                     let o = &mut node.calibration.offsets;
                     o.gyr_bias_rad_s += extra.gyr_bias_rad_s;
                     o.acc_offset_mps2 += extra.acc_offset_mps2;
+                    // VQF has been estimating the same bias during the still period (its
+                    // rest bias estimation): the input is now corrected by the measured
+                    // mean, so the filter's own estimate restarts from zero, or the bias
+                    // would be subtracted twice.
+                    node.filter.set_gyro_bias(DVec3::ZERO, STILL_BIAS_SIGMA_RAD_S);
                 }
             }
             CalibrationStep::TPose => {

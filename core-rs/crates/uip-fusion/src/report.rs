@@ -9,7 +9,7 @@ fn finite(v: f64) -> serde_json::Value {
     if v.is_finite() { json!(v) } else { serde_json::Value::Null }
 }
 
-/// `{nodes: [{name, packets, lost, duplicates, reordered, uwb_packets, imu_rate_hz,
+/// `{nodes: [{name, packets, lost, duplicates, reordered, uwb_packets, uwb_lost, imu_bridged, imu_rate_hz,
 /// battery_percent, battery_mv, temperature_c, firmware, flags, last_seen_ms, reboots,
 /// resting, gyr_rad_s, acc_mps2}], pairs: [{a, b, distance_m, raw_distance_m, quality,
 /// age_ms, ranges, accepted, implausible, outliers}], decode_errors: {code: count}}`.
@@ -26,6 +26,7 @@ pub fn stats_json(s: &PipelineStats) -> String {
                 "reordered": n.reordered,
                 "uwb_packets": n.uwb_packets,
                 "uwb_lost": n.uwb_lost,
+                "imu_bridged": n.imu_bridged,
                 "imu_rate_hz": n.imu_rate_hz.map(finite),
                 "battery_percent": n.status.map(|st| st.battery_percent).filter(|&p| p != 255),
                 "battery_mv": n.status.map(|st| st.battery_mv),

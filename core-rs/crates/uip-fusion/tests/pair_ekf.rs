@@ -397,6 +397,13 @@ fn variants_for_the_record() {
     paper.acceleration_bias = None;
     paper.velocity_prior_std_mps = None;
     paper.max_tangential_std_ratio = None;
+    paper.disagreement = None;
+    let mut no_cusum = PairEkfConfig::default();
+    no_cusum.disagreement = None;
+    let mut previous = PairEkfConfig::default();
+    previous.disagreement = None;
+    previous.velocity_prior_std_mps = Some(0.5);
+    previous.gate_nis = 12.0;
     let mut with_rate = PairEkfConfig::default();
     with_rate.range_rate_from_differences = true;
     let mut damped = PairEkfConfig::default();
@@ -410,6 +417,8 @@ fn variants_for_the_record() {
         ("with range rate", with_rate, 1.0),
         ("with velocity damping 2 s", damped, 1.0),
         ("without tangential cap", no_cap, 1.0),
+        ("without disagreement test", no_cusum, 1.0),
+        ("previous defaults (prior 0.5 m/s, gate 12, no disagreement test)", previous, 1.0),
     ];
     for (name, config, imu_error_scale) in variants {
         let m = run_scaled(config, 2024, imu_error_scale);
@@ -440,3 +449,4 @@ fn simulated_accelerations_match_the_trajectory() {
     }
     assert!(worst < 0.03, "dead reckoning drifted {worst} m");
 }
+

@@ -236,3 +236,24 @@ fn calibration_steps_accept_good_input_and_reject_bad_with_reasons() {
         other => panic!("expected NoData, got {other:?}"),
     }
 }
+
+#[test]
+fn a_lost_imu_batch_is_bridged_not_skipped() {
+    // The left wrist turns steadily at 100 deg/s about the vertical (gravity stays put
+    // in its frame, so the samples are consistent). Losing one 40 ms batch must not cost
+    // the 4 deg turned meanwhile.
+    let mut nodes = tpose_nodes();
+    let up_in_sensor = nodes[0].sensor_to_earth.conjugate() * DVec3::Z;
+    nodes[0].gyr_rad_s = up_in_sensor * 100f64.to_radians();
+    let run = |drop_round: Option<u32>| {
+        let mut p = Pipeline::new(PipelineConfig::default()).unwrap();
+        let frames = stream(&mut p, &nodes, 0..60, |r, i| i == 0 && Some(r) == drop_round);
+        (frames.last().unwrap().ori_world[0], p.stats(103.0).nodes[0].clone())
+    };
+    let (complete, _) = run(None);
+    let (bridged, stats) = run(Some(30));
+    assert_eq!(stats.imu_lost, 1);
+    assert_eq!(stats.imu_bridged, 4);
+    let err = complete.angle_between(bridged).to_degrees();
+    assert!(err < 0.05, "orientation after a bridged gap differs by {err} deg");
+}

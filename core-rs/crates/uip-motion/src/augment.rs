@@ -89,6 +89,7 @@ mod tests {
             skeleton: crate::SkeletonKind::Smpl,
             source_fps: 60.0,
             source_frames: frames,
+            lead_in_frames: 0,
             unit: None,
             translation_scale: 1.0,
             floor_shift_m: 0.0,

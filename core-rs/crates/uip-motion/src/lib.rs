@@ -31,6 +31,7 @@ mod error;
 pub mod quality;
 mod retarget;
 mod skeletons;
+mod smooth;
 mod smpl;
 mod source;
 
@@ -93,6 +94,9 @@ pub struct SourceInfo {
     pub source_fps: f64,
     /// Number of source frames.
     pub source_frames: usize,
+    /// Leading source frames dropped as a reference pose and its filter transient, not
+    /// motion (see `retarget::reference_lead_in`); 0 for most sources.
+    pub lead_in_frames: usize,
     /// Length unit guessed from the source's leg length (`None`: no unit gives a
     /// plausible adult leg). Informational: translation is scaled by leg ratio anyway.
     pub unit: Option<LengthUnit>,

@@ -14,8 +14,13 @@
 //!    Canonical joints without a source copy their parent. Local rotations follow.
 //! 3. Root translation: the source pelvis joint's world position times canonical leg
 //!    length / source leg length (hip-knee-ankle), so stride matches the body.
-//! 4. Resample to 60 Hz (slerp, linear), level the floor and put it under the feet
-//!    ([`level_and_floor`]).
+//! 4. Low-pass at 12 Hz, zero phase (`smooth`: mocap jitter, and the anti-alias filter
+//!    the decimation to 60 Hz needs), resample to 60 Hz (slerp, linear), level the
+//!    floor and put it under the feet ([`level_and_floor`]).
+//!
+//! Before all this, a leading reference pose is dropped ([`reference_lead_in`]): the
+//! cgspeed CMU BVH releases start every clip with the rig's T-pose, which is no motion
+//! and would make the first 60 Hz frame jump by metres per second.
 
 use glam::{DMat3, DQuat, DVec3};
 use uip_body::{Body, ContactKind, GlobalPose, Joint, Pose, JOINT_COUNT};
@@ -213,6 +218,56 @@ fn flat_foot(globals: &[(Vec<DQuat>, Vec<DVec3>)], ankle: usize, toe: Option<usi
     (c.angle_between(DQuat::IDENTITY).to_degrees() <= MAX_FLAT_FOOT_DEG).then_some(c * t0)
 }
 
+/// Largest angle (rad) between a joint's first-frame rotation and its rest for the
+/// first frame to count as the file's reference (zero-channel) pose: real captures never
+/// hold every joint this exactly at the rig's zero.
+const REFERENCE_POSE_TOLERANCE_RAD: f64 = 1e-6;
+/// Time after a reference frame that is dropped with it, s. The cgspeed releases
+/// smoothed their channels across the T-pose they prepended, so the next frames ease
+/// from the T-pose into the motion and overshoot: over the 93 cgspeed clips of the
+/// shared archive the median largest second difference of a channel is 16, 4, 7, 10, 7,
+/// 3, 1.6, 2.2, 0.6 degrees at frames 1 to 9 (at 120 fps) and 0.3 to 0.7 afterwards.
+/// 0.075 s drops frames 1 to 9 at 120 fps.
+const REFERENCE_SETTLE_S: f64 = 0.075;
+
+/// Canonical joints that a reference T-pose holds exactly at rest (cgspeed's: both arm
+/// chains and the head; its legs and spine carry small fixed angles).
+const REFERENCE_JOINTS: [Joint; 9] = [
+    Joint::LCollar,
+    Joint::RCollar,
+    Joint::LShoulder,
+    Joint::RShoulder,
+    Joint::LElbow,
+    Joint::RElbow,
+    Joint::LWrist,
+    Joint::RWrist,
+    Joint::Head,
+];
+
+/// Number of leading frames of `clip` that are a reference pose rather than motion:
+/// frame 0 when the source joints of both arms (collar to wrist) and the head sit
+/// exactly at their rest rotations (the file's zero channels: the rig's T-pose), plus
+/// the settling after it ([`REFERENCE_SETTLE_S`]). `src` maps canonical joints to
+/// source joints. Kept when less than a second of motion would remain; 0 when frame 0
+/// is a captured pose.
+///
+/// All 93 cgspeed "Daz-friendly" clips in the shared archive start this way; the CMU
+/// 31-joint BVH, ASF/AMC and Bandai Namco files do not. On CMU 07_01 (a plain walk)
+/// the T-pose frame swung the arms down within the first 17 ms of the 60 Hz clip:
+/// 2700–3200 deg/s at the forearms (beyond a ±2000 dps gyroscope) and 130 m/s² at the
+/// wrists, and the clip's wrist acceleration RMS (Eq. 10, n = 4) read 15 m/s², 9 without.
+pub(crate) fn reference_lead_in(clip: &SourceClip, src: &[Option<usize>; JOINT_COUNT]) -> usize {
+    let Some(first) = clip.local_rotations.first() else { return 0 };
+    let at_rest = REFERENCE_JOINTS.iter().all(|j| {
+        src[j.index()].is_some_and(|i| first[i].angle_between(clip.rest_local[i]) <= REFERENCE_POSE_TOLERANCE_RAD)
+    });
+    if !at_rest {
+        return 0;
+    }
+    let lead = 1 + (REFERENCE_SETTLE_S * clip.fps).round() as usize;
+    if clip.frames() >= lead + clip.fps.ceil() as usize { lead } else { 0 }
+}
+
 /// Rotation whose x axis is `x` and whose y axis is `y` made orthogonal to it.
 fn frame(x: DVec3, y: DVec3) -> Option<DQuat> {
     let x = x.try_normalize()?;
@@ -296,8 +351,10 @@ pub(crate) fn retarget(clip: &SourceClip, map: &SkeletonMap, body: &Body, world:
     let pc = ctx.pc;
     let canon = |a: Joint, b: Joint| winv * (pc[b.index()] - pc[a.index()]);
 
-    // Source world rotations and positions of every frame (used twice below).
-    let globals: Vec<(Vec<DQuat>, Vec<DVec3>)> = (0..clip.frames()).map(|f| clip.global(f)).collect();
+    // Source world rotations and positions of every frame after the reference lead-in
+    // (used twice below: the T-pose frames and the per-frame retarget).
+    let lead_in = reference_lead_in(clip, &src);
+    let globals: Vec<(Vec<DQuat>, Vec<DVec3>)> = (lead_in..clip.frames()).map(|f| clip.global(f)).collect();
 
     // --- 1. source T-pose frames ---
     let mut r_ref = vec![DQuat::IDENTITY; n];
@@ -371,6 +428,7 @@ pub(crate) fn retarget(clip: &SourceClip, map: &SkeletonMap, body: &Body, world:
     }
 
     // --- 4. resample and floor ---
+    crate::smooth::low_pass(&mut locals, &mut roots, clip.fps);
     let (mut local_rotations, mut root_translation) = resample(&locals, &roots, clip.fps);
     let ground = level_and_floor(body, &mut local_rotations, &mut root_translation);
     Ok(Motion {
@@ -382,6 +440,7 @@ pub(crate) fn retarget(clip: &SourceClip, map: &SkeletonMap, body: &Body, world:
             skeleton: map.kind,
             source_fps: clip.fps,
             source_frames: clip.frames(),
+            lead_in_frames: lead_in,
             unit: LengthUnit::detect(leg),
             translation_scale: k_trans,
             floor_shift_m: ground.shift_m,

@@ -101,6 +101,7 @@ pub fn import_smpl(p: &SmplParams<'_>, body: &Body, source: &str) -> Result<Moti
             skeleton: SkeletonKind::Smpl,
             source_fps: p.fps,
             source_frames: n,
+            lead_in_frames: 0,
             unit: Some(LengthUnit::Metre),
             translation_scale: scale,
             floor_shift_m: ground.shift_m,

@@ -16,15 +16,16 @@ fn check_walk(body: &Body, m: &Motion, kind: SkeletonKind, speed_range: (f64, f6
     let bone = max_bone_length_error(body, m);
     let hinge = knee_hinge_fraction(m);
     let elbow = elbow_hinge_fraction(m);
+    let rate = max_joint_rate_dps(body, m);
     println!(
         "{}: {:?}, {} frames at {} Hz ({:.1} s), speed {speed:.2} m/s, max bone-length error {bone:.1e} m, \
-         stance samples {}, stance height p05/p50/p95 {:.3}/{:.3}/{:.3} m, within 3 cm {:.1} %, knee hinge {:.2}, elbow hinge {elbow:.2}, floor tilt {:.2} deg",
+         stance samples {}, stance height p05/p50/p95 {:.3}/{:.3}/{:.3} m, within 3 cm {:.1} %, knee hinge {:.2}, elbow hinge {elbow:.2}, floor tilt {:.2} deg, fastest joint {rate:.0} deg/s",
         m.source, m.info.skeleton, m.frames(), m.fps, m.duration_s(), st.len(),
         quantile(st.clone(), 0.05), quantile(st.clone(), 0.5), quantile(st.clone(), 0.95), 100.0 * within, hinge, m.info.floor_tilt_deg
     );
     assert_eq!(m.info.skeleton, kind);
     assert_eq!(m.fps, MOTION_FPS);
-    let expect_frames = ((m.info.source_frames - 1) as f64 / m.info.source_fps * 60.0).floor() as usize + 1;
+    let expect_frames = ((m.info.source_frames - m.info.lead_in_frames - 1) as f64 / m.info.source_fps * 60.0).floor() as usize + 1;
     assert!(m.frames().abs_diff(expect_frames) <= 1, "{} frames, expected {expect_frames}", m.frames());
     assert!(bone < 1e-9, "bone lengths vary by {bone} m");
     assert!(st.len() as f64 > 0.2 * 2.0 * m.frames() as f64 * 0.5, "too few stance samples: {}", st.len());
@@ -32,6 +33,9 @@ fn check_walk(body: &Body, m: &Motion, kind: SkeletonKind, speed_range: (f64, f6
     assert!(hinge >= 0.9, "knees bend about the lateral axis in only {:.0} % of bent frames", 100.0 * hinge);
     assert!(elbow.is_nan() || elbow >= 0.9, "elbows bend in the hinge plane in only {:.0} % of bent frames", 100.0 * elbow);
     assert!((speed_range.0..speed_range.1).contains(&speed), "mean root speed {speed} m/s");
+    // Walking turns no segment faster than a few hundred deg/s (CMU 07_01 with its
+    // reference T-pose left in: 3200 deg/s in the first frame).
+    assert!(rate < 1500.0, "a joint turns at {rate:.0} deg/s between two frames");
 }
 
 #[test]
@@ -63,6 +67,8 @@ fn cmu_daz_bvh_walk() {
     let dir = extract("cmu-bvh.tar.xz", &[clip]);
     let m = uip_motion::import_bvh_file(&dir.path().join(clip)).unwrap();
     assert_eq!(m.info.source_fps.round(), 120.0);
+    // cgspeed's prepended T-pose and the 0.075 s it takes to settle are not motion.
+    assert_eq!(m.info.lead_in_frames, 10);
     check_walk(&body, &m, SkeletonKind::CmuDaz, (0.8, 2.0));
 }
 

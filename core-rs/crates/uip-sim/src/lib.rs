@@ -117,7 +117,7 @@ pub fn simulate(body: &Body, poses: &[Pose], fps: f64, config: &SimConfig, seed:
     if duration_s > MAX_DURATION_S {
         return Err(SimError::TooLong { duration_s });
     }
-    let mut all = prefix::build(body, &poses[0], still, blend);
+    let mut all = prefix::build(body, poses, fps, still, blend);
     let prefix_frames = all.len();
     all.extend_from_slice(poses);
 

@@ -210,9 +210,12 @@ fn calibration_prefix_stands_still_then_blends_into_the_clip() {
         let clip = peak(pre.duration_s, sim.truth.duration_s);
         assert!(blend < clip.max(2.0) * 1.5, "{id:?}: blend peak {blend:.2} vs clip {clip:.2} m/s²");
     }
-    // The still pose is the T-pose facing the clip's heading, standing on the floor.
+    // The still pose is the T-pose facing the clip's heading, standing on the floor,
+    // half the blend's travel behind the clip's first root position.
+    let v0 = (poses[1].root_translation_m - poses[0].root_translation_m) * fps;
+    let behind = DVec3::new(v0.x, 0.0, v0.z) * 0.5;
     let g = b.forward_kinematics(&{
-        let mut t = Pose::rest(DVec3::new(poses[0].root_translation_m.x, b.rest_offset_m(uip_body::Joint::Pelvis).y, poses[0].root_translation_m.z));
+        let mut t = Pose::rest(DVec3::new(poses[0].root_translation_m.x - behind.x, b.rest_offset_m(uip_body::Joint::Pelvis).y, poses[0].root_translation_m.z - behind.z));
         t.local_rotations[0] = DQuat::from_rotation_y(1.0);
         t
     });
@@ -221,6 +224,15 @@ fn calibration_prefix_stands_still_then_blends_into_the_clip() {
         let f = &sim.truth.frames[30];
         assert!(f.sensor_to_world[id.index()].angle_between(want.sensor_to_world) < 1e-6, "{id:?}");
         assert!((f.position_world_m[id.index()] - want.position_m).length() < 1e-6, "{id:?}");
+    }
+    // The blend arrives with the clip's velocity: no step at the join. Mount velocities
+    // over the frame intervals either side of it differ by one frame's acceleration
+    // (a plain ease would go from 0 to the clip's 1.9 m/s in one frame).
+    let k = pre.frames;
+    for id in SensorId::ALL {
+        let p = |i: usize| sim.truth.frames[i].position_world_m[id.index()];
+        let (before, after) = ((p(k) - p(k - 1)) * fps, (p(k + 1) - p(k)) * fps);
+        assert!((after - before).length() < 0.25, "{id:?}: {before} m/s before the join, {after} after");
     }
     // The clip part matches the clip's own poses.
     let g = b.forward_kinematics(&poses[60]);

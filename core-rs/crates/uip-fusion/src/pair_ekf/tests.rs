@@ -87,7 +87,9 @@ fn gross_outlier_is_rejected_by_the_gate() {
 
 #[test]
 fn persistent_step_is_reacquired_after_the_rejection_limit() {
-    let mut f = filter_at(DVec3::new(0.0, 0.6, 0.0));
+    // The rejection counter alone (the disagreement test would step in earlier).
+    let config = PairEkfConfig { disagreement: None, ..PairEkfConfig::default() };
+    let mut f = PairEkf::new(DVec3::new(0.0, 0.6, 0.0), config).unwrap();
     let var = LinkCondition::LineOfSight.range_variance_m2();
     for _ in 0..25 {
         f.predict(0.04, DVec3::ZERO, DVec3::ZERO).unwrap();
@@ -274,4 +276,38 @@ fn velocity_prior_pulls_unobserved_velocity_towards_zero() {
     let after = f.relative_velocity_mps().y;
     assert!(after > 0.0 && after < before, "{before} -> {after}");
     assert_eq!(f.update_velocity_prior(f64::NAN), Err(EkfError::BadVariance));
+}
+
+#[test]
+fn persistent_disagreement_is_reacquired_by_the_cusum_test() {
+    let var = LinkCondition::LineOfSight.range_variance_m2();
+    let settled = || {
+        let mut f = filter_at(DVec3::new(0.0, 0.6, 0.0));
+        for _ in 0..25 {
+            f.predict(0.04, DVec3::ZERO, DVec3::ZERO).unwrap();
+            f.update_range(0.6, var).unwrap();
+        }
+        f
+    };
+    // A step far outside the gate: the test reacquires at the third range in a row.
+    let mut f = settled();
+    let mut outcomes = Vec::new();
+    for _ in 0..6 {
+        f.predict(0.04, DVec3::ZERO, DVec3::ZERO).unwrap();
+        outcomes.push(f.update_range(1.2, var).unwrap());
+    }
+    assert!(outcomes[..2].iter().all(|o| matches!(o, UpdateOutcome::Rejected { .. })), "{outcomes:?}");
+    assert!(matches!(outcomes[2], UpdateOutcome::Reacquired { .. }), "{outcomes:?}");
+    assert!((f.distance_m() - 1.2).abs() < 0.05, "{}", f.distance_m());
+    // Gross outliers between good ranges, of alternating sign or of one sign but
+    // isolated (one range in eight), never add up to an alarm: the gate refuses each.
+    for pattern in [[1.6, 0.6, 0.1, 0.6, 1.6, 0.6, 0.1, 0.6], [1.6, 0.6, 0.6, 0.6, 0.6, 0.6, 0.6, 0.6]] {
+        let mut f = settled();
+        for k in 0..40 {
+            f.predict(0.04, DVec3::ZERO, DVec3::ZERO).unwrap();
+            let outcome = f.update_range(pattern[k % 8], var).unwrap();
+            assert!(!matches!(outcome, UpdateOutcome::Reacquired { .. }), "{pattern:?}, range {k}: {outcome:?}");
+        }
+        assert!((f.distance_m() - 0.6).abs() < 0.02);
+    }
 }

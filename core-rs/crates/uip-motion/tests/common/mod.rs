@@ -158,3 +158,21 @@ pub fn elbow_hinge_fraction(m: &Motion) -> f64 {
     }
     if n == 0 { f64::NAN } else { ok as f64 / n as f64 }
 }
+
+/// Largest frame-to-frame angular rate of any joint's global orientation, deg/s: a
+/// jump between frames (a reference pose left in, a bad retarget) shows up here.
+pub fn max_joint_rate_dps(body: &Body, m: &Motion) -> f64 {
+    let mut worst: f64 = 0.0;
+    let mut prev = None;
+    for f in 0..m.frames() {
+        let g = body.forward_kinematics(&m.pose(f).unwrap());
+        if let Some(p) = &prev {
+            for j in Joint::ALL {
+                let a: &uip_body::GlobalPose = p;
+                worst = worst.max(a.rotation(j).angle_between(g.rotation(j)).to_degrees() * f64::from(m.fps));
+            }
+        }
+        prev = Some(g);
+    }
+    worst
+}

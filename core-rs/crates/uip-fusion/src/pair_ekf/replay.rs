@@ -1,0 +1,239 @@
+//! A pair EKF that takes its ranges late.
+//!
+//! A broadcast DS-TWR range is the distance at its reply frame, but the host can only
+//! solve it once the final frame's reception has been reported, one or two rounds
+//! later, and then the BLE link adds its own delay: in the simulated sessions a range
+//! reaches the pipeline 40–90 ms after the instant it measures, while the IMU samples
+//! of that instant have long been predicted through. Fused on arrival, a wrist range
+//! changing at 1 m/s reads 4–9 cm wrong.
+//!
+//! [`ReplayPairEkf`] keeps the filter inputs of a short window. A range stamped with
+//! its own time goes where it belongs: the filter is restored to the state before it,
+//! the range is fused, and the predictions since (and any other range of the window)
+//! are applied again. This is exact for the EKF (the same steps in the right order) and
+//! adds no output latency; the price is a few replayed prediction steps per range.
+
+use std::collections::VecDeque;
+
+use glam::{DQuat, DVec3};
+
+use super::{EkfError, PairEkf, UpdateOutcome};
+
+/// How far back a late range can still be put in its place, s: two ranging rounds
+/// plus BLE and gateway delays with margin. Older ranges are fused on arrival.
+pub const REPLAY_WINDOW_S: f64 = 0.25;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Event {
+    /// Prediction over `(t_end − dt, t_end]` with constant accelerations.
+    Predict { t_end: f64, dt: f64, acc_i: DVec3, acc_j: DVec3 },
+    /// Range at time `t`.
+    Range { t: f64, distance_m: f64, variance_m2: f64 },
+}
+
+impl Event {
+    fn time(&self) -> f64 {
+        match *self {
+            Event::Predict { t_end, .. } => t_end,
+            Event::Range { t, .. } => t,
+        }
+    }
+
+    fn apply(&self, f: &mut PairEkf) -> Result<Option<UpdateOutcome>, EkfError> {
+        match *self {
+            Event::Predict { dt, acc_i, acc_j, .. } => f.predict(dt, acc_i, acc_j).map(|()| None),
+            Event::Range { distance_m, variance_m2, .. } => f.update_range(distance_m, variance_m2).map(Some),
+        }
+    }
+}
+
+/// A [`PairEkf`] on a time line, fusing ranges at their own time (module docs).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReplayPairEkf {
+    /// State before the oldest logged event.
+    anchor: PairEkf,
+    /// Time of `anchor`, s.
+    anchor_time_s: f64,
+    /// Inputs since the anchor, in time order.
+    events: VecDeque<Event>,
+    /// `anchor` with every event applied: the filter as of `time_s`.
+    current: PairEkf,
+    /// Time of the newest prediction, s.
+    time_s: f64,
+    /// Ranges too old for the window, fused on arrival.
+    stale_ranges: u64,
+}
+
+impl ReplayPairEkf {
+    /// Starts the time line at `time_s` with `filter`.
+    #[must_use]
+    pub fn new(filter: PairEkf, time_s: f64) -> Self {
+        ReplayPairEkf { anchor: filter.clone(), anchor_time_s: time_s, events: VecDeque::new(), current: filter, time_s, stale_ranges: 0 }
+    }
+
+    /// The filter as of the newest prediction.
+    #[must_use]
+    pub fn filter(&self) -> &PairEkf {
+        &self.current
+    }
+
+    /// Time of the newest prediction, s.
+    #[must_use]
+    pub fn time_s(&self) -> f64 {
+        self.time_s
+    }
+
+    /// Ranges that arrived after [`REPLAY_WINDOW_S`] and were fused on arrival.
+    #[must_use]
+    pub fn stale_ranges(&self) -> u64 {
+        self.stale_ranges
+    }
+
+    /// Predicts to `time_s` with the nodes' gravity-free world accelerations (constant
+    /// over the step). A step that fails leaves everything as it was.
+    pub fn predict_to(&mut self, time_s: f64, acc_i_world_mps2: DVec3, acc_j_world_mps2: DVec3) -> Result<(), EkfError> {
+        let dt = time_s - self.time_s;
+        let event = Event::Predict { t_end: time_s, dt, acc_i: acc_i_world_mps2, acc_j: acc_j_world_mps2 };
+        event.apply(&mut self.current)?;
+        self.events.push_back(event);
+        self.time_s = time_s;
+        self.trim();
+        Ok(())
+    }
+
+    /// Carries the nodes' orientations (see [`PairEkf::set_orientations`]); not replayed.
+    pub fn set_orientations(&mut self, q_i: DQuat, q_j: DQuat) -> Result<(), EkfError> {
+        self.current.set_orientations(q_i, q_j)
+    }
+
+    /// Fuses a range measured at `time_s`. At or after the newest prediction it is
+    /// fused at once; within [`REPLAY_WINDOW_S`] before it, at its own time (module
+    /// docs); older, on arrival. Returns the range's own outcome.
+    pub fn update_range(&mut self, time_s: f64, distance_m: f64, variance_m2: f64) -> Result<UpdateOutcome, EkfError> {
+        let first_later = self.events.iter().position(|e| e.time() > time_s);
+        let (Some(at), true) = (first_later, time_s >= self.anchor_time_s) else {
+            // Nothing to replay (in time), or too old to place: fuse now.
+            if time_s < self.anchor_time_s {
+                self.stale_ranges += 1;
+            }
+            let t = time_s.max(self.time_s);
+            let outcome = self.current.update_range(distance_m, variance_m2)?;
+            self.events.push_back(Event::Range { t, distance_m, variance_m2 });
+            return Ok(outcome);
+        };
+        let mut events: Vec<Event> = self.events.iter().copied().collect();
+        // A prediction step spanning the range's time is split there.
+        let mut insert = at;
+        if let Event::Predict { t_end, dt, acc_i, acc_j } = events[at] {
+            let t_start = t_end - dt;
+            if time_s > t_start {
+                events[at] = Event::Predict { t_end: time_s, dt: time_s - t_start, acc_i, acc_j };
+                events.insert(at + 1, Event::Predict { t_end, dt: t_end - time_s, acc_i, acc_j });
+                insert = at + 1;
+            }
+        }
+        events.insert(insert, Event::Range { t: time_s, distance_m, variance_m2 });
+        let mut replayed = self.anchor.clone();
+        let mut outcome = None;
+        for (k, e) in events.iter().enumerate() {
+            // Replayed steps fail only where they failed the first time (their inputs
+            // were checked then); such a step is skipped again.
+            match e.apply(&mut replayed) {
+                Ok(o) if k == insert => outcome = o,
+                Err(err) if k == insert => return Err(err),
+                _ => {}
+            }
+        }
+        let q_ij = self.current.relative_orientation();
+        self.current = replayed;
+        self.current.restore_relative_orientation(q_ij);
+        self.events = events.into();
+        outcome.ok_or(EkfError::Diverged)
+    }
+
+    /// Moves events older than the window into the anchor.
+    fn trim(&mut self) {
+        while let Some(e) = self.events.front() {
+            if e.time() >= self.time_s - REPLAY_WINDOW_S {
+                break;
+            }
+            let e = *e;
+            let _ = e.apply(&mut self.anchor);
+            self.anchor_time_s = e.time();
+            self.events.pop_front();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pair_ekf::PairEkfConfig;
+
+    /// Relative motion `x(t) = (0.5 + 0.2 sin 3t, 0.1, 0.3 cos 2t)`.
+    fn x(t: f64) -> DVec3 {
+        DVec3::new(0.5 + 0.2 * (3.0 * t).sin(), 0.1, 0.3 * (2.0 * t).cos())
+    }
+    fn a(t: f64) -> DVec3 {
+        DVec3::new(-1.8 * (3.0 * t).sin(), 0.0, -1.2 * (2.0 * t).cos())
+    }
+
+    fn config() -> PairEkfConfig {
+        PairEkfConfig { velocity_prior_std_mps: None, initial_velocity_std_mps: 0.01, ..PairEkfConfig::default() }
+    }
+
+    #[test]
+    fn late_ranges_fused_in_place_equal_ranges_fused_in_time() {
+        // The same ranges, once fused as they happen and once each delivered 70 ms late:
+        // the replayed filter ends where the punctual one does.
+        let dt = 1.0 / 60.0;
+        let mut punctual = PairEkf::new(x(0.0), config()).unwrap();
+        let mut late = ReplayPairEkf::new(PairEkf::new(x(0.0), config()).unwrap(), 0.0);
+        let ranges: Vec<f64> = (1..75).map(|k| k as f64 * 0.04 + 0.003).collect();
+        let mut next = 0;
+        let mut pending: Vec<f64> = Vec::new();
+        for k in 1..=180 {
+            let t = k as f64 * dt;
+            let acc = a(t - dt / 2.0);
+            // Punctual filter: split the step at each range time in it.
+            let mut t_prev = t - dt;
+            while next < ranges.len() && ranges[next] <= t {
+                let tr = ranges[next];
+                punctual.predict(tr - t_prev, DVec3::ZERO, acc).unwrap();
+                punctual.update_range(x(tr).length(), 0.05f64.powi(2)).unwrap();
+                pending.push(tr);
+                t_prev = tr;
+                next += 1;
+            }
+            punctual.predict(t - t_prev, DVec3::ZERO, acc).unwrap();
+            late.predict_to(t, DVec3::ZERO, acc).unwrap();
+            // Ranges arrive 70 ms after their time.
+            while let Some(&tr) = pending.first() {
+                if tr + 0.07 > t {
+                    break;
+                }
+                pending.remove(0);
+                late.update_range(tr, x(tr).length(), 0.05f64.powi(2)).unwrap();
+            }
+        }
+        // Let the last late ranges in before comparing at the same state.
+        let t_end = 180.0 * dt;
+        for tr in pending.drain(..) {
+            late.update_range(tr, x(tr).length(), 0.05f64.powi(2)).unwrap();
+        }
+        assert_eq!(late.time_s(), t_end);
+        let (p, l) = (punctual.relative_position_m(), late.filter().relative_position_m());
+        assert!((p - l).length() < 1e-9, "punctual {p} vs replayed {l}");
+        assert_eq!(late.stale_ranges(), 0);
+    }
+
+    #[test]
+    fn a_range_older_than_the_window_is_fused_on_arrival() {
+        let mut f = ReplayPairEkf::new(PairEkf::new(x(0.0), config()).unwrap(), 0.0);
+        for k in 1..=60 {
+            f.predict_to(k as f64 / 60.0, DVec3::ZERO, DVec3::ZERO).unwrap();
+        }
+        assert!(f.update_range(0.2, x(0.0).length(), 0.01).unwrap().is_fused());
+        assert_eq!(f.stale_ranges(), 1);
+    }
+}
