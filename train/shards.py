@@ -115,28 +115,46 @@ def drop_node_distances(model_input: np.ndarray, node: int) -> np.ndarray:
 
 
 class WindowSampler:
-    """Random windows of `seq_len` frames from clips at least that long (shorter clips skipped),
-    clips drawn in proportion to the windows they hold. With probability `drop_node_prob` a
-    window loses one limb node's distances, so the model sees what a silent UWB radio gives."""
+    """Random training windows, clips drawn in proportion to the windows they hold.
+
+    Clips of at least `seq_len` frames give `seq_len`-frame windows. Shorter clips (≈ 6 % of
+    the frames of the real split: short Bandai Namco takes) are not thrown away: they form
+    their own batches of `short_len` frames, one such batch for every long one in the ratio
+    of their frames, so every frame of the split is seen. Clips under `short_len` are
+    skipped. With probability `drop_node_prob` a window loses one limb node's distances, so
+    the model sees what a silent UWB radio gives."""
 
     def __init__(self, clips: list[Clip], seq_len: int, batch_size: int, seed: int, drop_node_prob: float = 0.0,
-                 device="cpu"):
-        self.clips = [c for c in clips if c.frames >= seq_len]
+                 device="cpu", short_len: int | None = None):
+        self.short_len = min(seq_len, short_len or max(1, seq_len // 2))
+        self.long = [c for c in clips if c.frames >= seq_len]
+        self.short = [c for c in clips if self.short_len <= c.frames < seq_len]
+        self.clips = self.long + self.short
         if not self.clips:
-            raise ShardError(f"no clip has {seq_len} frames; lower seq_len")
+            raise ShardError(f"no clip has {self.short_len} frames; lower seq_len")
         self.skipped = len(clips) - len(self.clips)
-        starts = np.array([c.frames - seq_len + 1 for c in self.clips], dtype=np.float64)
-        self.p = starts / starts.sum()
+        long_frames = sum(c.frames for c in self.long)
+        short_frames = sum(c.frames for c in self.short)
+        self.frames = long_frames + short_frames
+        self.p_short = short_frames / self.frames
+        self.p_long_clip = self._weights(self.long, seq_len)
+        self.p_short_clip = self._weights(self.short, self.short_len)
         self.seq_len, self.batch_size, self.drop, self.device = seq_len, batch_size, drop_node_prob, device
         self.rng = np.random.default_rng(seed)
-        self.frames = sum(c.frames for c in self.clips)
+
+    @staticmethod
+    def _weights(clips: list[Clip], length: int) -> np.ndarray | None:
+        starts = np.array([c.frames - length + 1 for c in clips], dtype=np.float64)
+        return starts / starts.sum() if len(clips) else None
 
     def sample(self) -> dict[str, torch.Tensor]:
+        short = self.p_long_clip is None or (self.p_short_clip is not None and self.rng.random() < self.p_short)
+        clips, p, length = (self.short, self.p_short_clip, self.short_len) if short else (self.long, self.p_long_clip, self.seq_len)
         windows = []
-        for c in self.rng.choice(len(self.clips), self.batch_size, p=self.p):
-            clip = self.clips[c]
-            s = int(self.rng.integers(0, clip.frames - self.seq_len + 1))
-            w = {k: clip.data[k][s:s + self.seq_len] for k in TRAIN_KEYS}
+        for c in self.rng.choice(len(clips), self.batch_size, p=p):
+            clip = clips[c]
+            s = int(self.rng.integers(0, clip.frames - length + 1))
+            w = {k: clip.data[k][s:s + length] for k in TRAIN_KEYS}
             if self.rng.random() < self.drop:
                 w["model_input"] = drop_node_distances(w["model_input"], int(self.rng.choice(LIMB_NODES)))
             windows.append(w)

@@ -180,7 +180,8 @@ def train_one(cfg: TrainConfig, kind: str, train_clips, val_clips, device) -> Pa
         raise SystemExit(f"no validation clip has {cfg.seq_len} frames: lower seq_len or raise val_fraction")
     n_params = sum(p.numel() for p in model.parameters())
     print(f"[{kind}] {n_params:,} parameters, {sampler.frames:,} train frames in {len(sampler.clips)} clips "
-          f"({sampler.skipped} shorter than {cfg.seq_len} skipped), {steps_per_epoch} steps/epoch, {total_steps} steps")
+          f"({len(sampler.short)} shorter than {cfg.seq_len} in {sampler.short_len}-frame windows, "
+          f"{sampler.skipped} shorter skipped), {steps_per_epoch} steps/epoch, {total_steps} steps")
 
     def save(path: Path):
         torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "model_args": asdict(margs),

@@ -9,11 +9,24 @@ import torch
 
 from train import evaluate, export, train
 from train.model import ModelConfig, UIPModel
-from train.shards import ShardError, load_split, split_train_val
+from train.shards import ShardError, WindowSampler, load_split, split_train_val
 from train.tests.synthetic import write_synthetic_split
 
 TINY_ARGS = ["--hidden=32", "--gcn_hidden=16", "--gcn_blocks=1", "--seq_len=48", "--batch_size=4",
              "--log_interval=1", "--val_fraction=0.3", "--eval_windows=4", "--dropout=0.0"]
+
+
+def test_sampler_keeps_clips_shorter_than_a_window(tmp_path):
+    d = write_synthetic_split(tmp_path / "train", clips=3, frames=150, seed=4)
+    long, short, tiny = load_split(d)
+    short.data = {k: v[:70] for k, v in short.data.items()}
+    tiny.data = {k: v[:40] for k, v in tiny.data.items()}
+    s = WindowSampler([long, short, tiny], seq_len=96, batch_size=2, seed=0, short_len=48)
+    assert (len(s.long), len(s.short), s.skipped, s.frames) == (1, 1, 1, long.frames + 70)
+    lengths = [s.sample()["model_input"].shape[1] for _ in range(60)]
+    assert set(lengths) == {96, 48}
+    # short batches in the ratio of their frames, within sampling noise
+    assert abs(lengths.count(48) / len(lengths) - 70 / s.frames) < 0.2
 
 
 def test_config_overrides_and_rejections(tmp_path):
