@@ -27,6 +27,7 @@ import numpy as np
 import torch
 import torch.nn as nn
 
+from train.body.skeleton import load_body
 from train.layout import ACC, DIST, FPS, INPUT_DIM, JOINTS, ORI, PAIRS, PARENTS, REDUCED_JOINTS, SENSORS
 from train.model import ModelConfig, UIPModel, rotmat_to_quat_wxyz
 
@@ -73,6 +74,9 @@ def sidecar(model: UIPModel, extra: dict) -> dict:
             {"name": "contact_prob", "shape": [1, 2], "doc": "left, right foot contact probability"},
         ],
         "joints": list(JOINTS), "parents": list(PARENTS), "predicted_joints": [JOINTS[j] for j in REDUCED_JOINTS],
+        # where the pelvis stands at rest on the canonical body (root_pos_m starts at 0):
+        # a viewer adds it so the body starts on the floor
+        "pelvis_rest_m": [float(v) for v in load_body().offsets_m[0]],
         "model_args": model.cfg.__dict__,
         "params": sum(p.numel() for p in model.parameters()),
         "licence": LICENCE,

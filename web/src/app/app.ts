@@ -11,15 +11,30 @@ import { ReplayTransport } from '../features/live-capture/client/replay-transpor
 import { SourcePanel } from '../features/live-capture/client/source-panel';
 import { WebBluetoothTransport } from '../features/live-capture/client/web-bluetooth-transport';
 import type { Transport } from '../features/live-capture/shared/transport';
+import { DebugPanel } from '../features/status/client/debug-panel';
 import { StatusPanel } from '../features/status/client/status-panel';
+import type { LiveAvatar } from '../features/viewer/client/live-avatar';
 import { ViewerPanel } from '../features/viewer/client/viewer-panel';
+
+declare global {
+  interface Window {
+    __uip?: { session: CaptureSession; avatar: LiveAvatar };
+  }
+}
 
 export function startApp(root: HTMLElement): void {
   const baseUrl = new URL(import.meta.env.BASE_URL, location.href);
-  const session = new CaptureSession(new PipelineBridge());
+  const session = new CaptureSession(new PipelineBridge(), { open: { poseModelUrl: new URL('models/uip', baseUrl).href } });
   const status = new StatusPanel();
-  const calibration = new CalibrationPanel();
-  const viewer = new ViewerPanel();
+  const storedHeight = Number(localStorage.getItem('uip-body-height-m'));
+  if (storedHeight > 1 && storedHeight < 2.5) session.setBodyHeight(storedHeight);
+  const calibration = new CalibrationPanel({ heightM: session.config.body_height_m });
+  calibration.onHeight = (m) => {
+    session.setBodyHeight(m);
+    localStorage.setItem('uip-body-height-m', String(m));
+  };
+  const viewer = new ViewerPanel(new URL('avatar/body.glb', baseUrl).href);
+  const debug = new DebugPanel();
   const coreLine = h('p', { class: 'core-state', 'data-testid': 'core-state' }, '');
 
   /** Starts `make()`'s transport in place of whatever runs. */
@@ -33,9 +48,11 @@ export function startApp(root: HTMLElement): void {
       coreLine.dataset.core = opened.coreKind;
       source.setActive(transport.kind);
       calibration.setSession(session);
+      viewer.setSession(opened);
     } catch (e) {
       source.setActive(undefined);
       calibration.setSession(undefined);
+      viewer.setSession(undefined);
       if (!session.opened) setText(coreLine, '');
       source.showError(e instanceof Error ? e.message : String(e));
     }
@@ -54,22 +71,29 @@ export function startApp(root: HTMLElement): void {
       void run(async () => {
         const [first] = await loadDemoIndex(baseUrl.href);
         if (!first) throw new Error(t('source-demo-missing'));
-        return new DemoTransport(new URL(`demo/${first.file}`, baseUrl));
+        return new DemoTransport(new URL(`demo/${first.file}`, baseUrl), first);
       }),
     replay: (file) => void run(async () => new ReplayTransport(await maybeGunzip(new Uint8Array(await file.arrayBuffer())))),
     stop: () =>
       void session.stop().then(() => {
         source.setActive(undefined);
         calibration.setSession(undefined);
+        viewer.setSession(undefined);
       }),
   });
 
   session.failures.on((e) => {
     source.setActive(undefined);
     calibration.setSession(undefined);
+    viewer.setSession(undefined);
     source.showError(e.message);
   });
+  session.autoCalibrations.on((r) => calibration.showAuto(r));
   status.attach(session);
+  viewer.attach(session);
+  debug.attach(session, () => viewer.avatar.fps);
+  // For tests and the browser bench: the session and the avatar (no UI depends on it).
+  window.__uip = { session, avatar: viewer.avatar };
   calibration.setSession(undefined);
 
   root.replaceChildren(
@@ -77,8 +101,8 @@ export function startApp(root: HTMLElement): void {
     h(
       'main',
       { class: 'app-main' },
-      h('div', { class: 'col col-controls' }, source.el, status.links.el, calibration.el, viewer.el),
-      h('div', { class: 'col col-status' }, status.el, status.plot.el),
+      h('div', { class: 'col col-controls' }, source.el, status.links.el, calibration.el, debug.el),
+      h('div', { class: 'col col-status' }, viewer.el, status.el, status.plot.el),
     ),
     h('footer', { class: 'app-footer' }, coreLine),
   );

@@ -117,7 +117,25 @@ export const en = {
   'calibration-needs-source': 'Connect a source first.',
 
   'viewer-heading': 'Avatar',
-  'viewer-unavailable': 'The pose model and avatar are not in this build yet.',
+  'viewer-follow': 'Follow the body',
+  'debug-heading': 'Debug',
+  'debug-latency': 'Packet → pose latency',
+  'debug-latency-value': 'median {median} ms, 95 % {p95} ms',
+  'debug-core': 'Fusion per frame',
+  'debug-model': 'Pose model per frame',
+  'debug-ms': '{value} ms',
+  'debug-frames': 'Model frames',
+  'debug-frames-value': '{frames} received, {dropped} missing',
+  'debug-fps': 'Avatar frames per second',
+  'calibration-auto': 'Demo: {step} from the stream’s T-pose: {result}',
+  'calibration-applied': 'applied',
+  'calibration-guided': 'Calibrate',
+  'calibration-hint': 'Stand still, then hold a T-pose (arms out, palms down), then face forward. Each step counts down first.',
+  'calibration-height': 'Body height',
+  'viewer-model': 'Pose model: {name} ({params} M parameters), {licence}.',
+  'viewer-model-none': 'No session: the avatar stands in its rest pose.',
+  'viewer-model-missing': 'No pose model runs ({error}): the avatar stays in its rest pose; signals and distances still work.',
+  'viewer-avatar-failed': 'The avatar failed to load: {error}',
 } as const;
 
 export type MessageKey = keyof typeof en;

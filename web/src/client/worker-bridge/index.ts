@@ -9,7 +9,7 @@
 // so it lives until `terminate()`.
 import type { CalibrationResult, CalibrationStep } from '../../features/calibration/shared/steps';
 import type { NotificationBatch } from '../../features/live-capture/shared/batch';
-import type { OpenResult, PipelineConfig } from '../../features/live-capture/shared/pipeline-config';
+import type { OpenOptions, OpenResult, PipelineConfig } from '../../features/live-capture/shared/pipeline-config';
 import type { PipelineApi, StepResult } from '../../features/live-capture/worker/pipeline';
 import { transferablesOf, type RpcRequest, type RpcResponse } from '../../shared/rpc-messages';
 
@@ -35,9 +35,10 @@ export class PipelineBridge {
       (() => new Worker(new URL('../../worker/pipeline.worker.ts', import.meta.url), { type: 'module', name: 'pipeline' }));
   }
 
-  /** Opens a session (a fresh core); loads the wasm core on first use. */
-  open(signal: AbortSignal, config: PipelineConfig): Promise<OpenResult> {
-    return this.#call(signal, 'open', [config]);
+  /** Opens a session (a fresh core, and the pose model's zero state); loads the wasm core
+   * and the model on first use. */
+  open(signal: AbortSignal, config: PipelineConfig, options: OpenOptions = {}): Promise<OpenResult> {
+    return this.#call(signal, 'open', [config, options]);
   }
 
   /** Pushes a batch (its buffers are transferred: do not reuse them) and returns the frames due by `nowMs`. */

@@ -39,6 +39,7 @@ function fakeBridge(log: string[]) {
         frames: new Float32Array([nowMs / 1000]),
         frameCount: 1,
         stats: wantStats ? { nodes: [], pairs: [], decode_errors: {} } : undefined,
+        timing: { coreMs: 0, modelMs: 0, posedFrames: 0 },
       };
     },
     async calibrate(_s, step) {

@@ -1,6 +1,7 @@
 // One capture session: a Transport feeding the pipeline worker. Notifications are
-// queued as they arrive and sent to the worker every `tickMs` in one transferred batch;
-// each step returns the frames due by then and, every `statsEveryMs`, the core's stats.
+// queued as they arrive and sent to the worker as soon as it is free, in one transferred
+// batch (whatever came in while the previous step ran), and at least every `tickMs`; each
+// step returns the frames due by then and, every `statsEveryMs`, the core's stats.
 // Times crossing to the worker are ms since the session started, on the shared host
 // clock, so frames carry small, exact float times.
 import { Emitter } from '../../../commons/emitter';
@@ -8,19 +9,22 @@ import { hostNow } from '../../../shared/clock';
 import type { CalibrationResult, CalibrationStep } from '../../calibration/shared/steps';
 import type { PipelineStats } from '../../status/shared/stats';
 import { packBatch, type NotificationBatch } from '../shared/batch';
-import { defaultPipelineConfig, type FrameLayout, type OpenResult, type PipelineConfig } from '../shared/pipeline-config';
-import type { LinkEvent, LinkState, Notification, Transport, TransportKind } from '../shared/transport';
+import { defaultPipelineConfig, type FrameLayout, type OpenOptions, type OpenResult, type PipelineConfig } from '../shared/pipeline-config';
+import { PipelinePerf } from '../shared/perf-meter';
+import type { CalibrationWindow, LinkEvent, LinkState, Notification, Transport, TransportKind } from '../shared/transport';
 import type { StepResult } from '../worker/pipeline';
 
 /** What the session needs of the worker bridge (PipelineBridge; a fake in tests). */
 export interface SessionBridge {
-  open(signal: AbortSignal, config: PipelineConfig): Promise<OpenResult>;
+  open(signal: AbortSignal, config: PipelineConfig, options?: OpenOptions): Promise<OpenResult>;
   step(signal: AbortSignal, batch: NotificationBatch, nowMs: number, wantStats: boolean): Promise<StepResult>;
   calibrate(signal: AbortSignal, step: CalibrationStep, startMs: number, endMs: number): Promise<CalibrationResult>;
 }
 
 export interface SessionOptions {
   config?: PipelineConfig;
+  /** How the worker opens each session (the pose model to run). */
+  open?: OpenOptions;
   /** Period of worker steps, ms (frames reach the UI at most this late). */
   tickMs?: number;
   /** Period of stats snapshots, ms. */
@@ -54,9 +58,14 @@ export class CaptureSession {
   readonly links = new Emitter<LinkStatus[]>();
   /** The session stopped because of this error (the worker failed, or connecting failed). */
   readonly failures = new Emitter<Error>();
+  /** Calibration steps the stream itself asked for (the demo's T-pose), with their results. */
+  readonly autoCalibrations = new Emitter<CalibrationResult>();
+  /** Latency, worker time and frame gaps of this session. */
+  readonly perf = new PipelinePerf();
 
   readonly #bridge: SessionBridge;
-  readonly #config: PipelineConfig;
+  #config: PipelineConfig;
+  readonly #openOptions: OpenOptions;
   readonly #tickMs: number;
   readonly #statsEveryMs: number;
   readonly #clock: () => number;
@@ -67,6 +76,10 @@ export class CaptureSession {
   /** Notifications from before a replay restarted: stepped through the old core first. */
   #beforeRestart: Notification[] | undefined;
   #timer: ReturnType<typeof setTimeout> | undefined;
+  /** A step is running in the worker (new data waits for it, then goes at once). */
+  #stepping = false;
+  /** The stream's calibration window, run once the session clock has passed its end. */
+  #calibrationDue: CalibrationWindow | undefined;
   #originMs = 0;
   #lastStatsMs = -Infinity;
   #layout: FrameLayout | undefined;
@@ -76,9 +89,20 @@ export class CaptureSession {
   constructor(bridge: SessionBridge, opts: SessionOptions = {}) {
     this.#bridge = bridge;
     this.#config = opts.config ?? defaultPipelineConfig;
+    this.#openOptions = opts.open ?? {};
     this.#tickMs = opts.tickMs ?? 20;
     this.#statsEveryMs = opts.statsEveryMs ?? 250;
     this.#clock = opts.clock ?? hostNow;
+  }
+
+  /** The wearer's height, m: used from the next `start` (the core is built with it). */
+  setBodyHeight(heightM: number): void {
+    if (!(heightM > 1 && heightM < 2.5)) throw new RangeError(`body height ${heightM} m is not plausible`);
+    this.#config = { ...this.#config, body_height_m: heightM };
+  }
+
+  get config(): PipelineConfig {
+    return this.#config;
   }
 
   /** Which transport runs, if any. */
@@ -113,12 +137,20 @@ export class CaptureSession {
     this.#originMs = this.#clock();
     this.#lastStatsMs = -Infinity;
     this.#linkStatus.clear();
+    this.#calibrationDue = undefined;
+    this.#opened = undefined;
+    this.#stepping = false;
+    this.perf.restart();
     this.#unsubscribe = [
-      transport.onNotification((n) => this.#pending.push(n)),
+      transport.onNotification((n) => {
+        this.#pending.push(n);
+        this.#kick();
+      }),
       transport.onLink((e) => this.#onLink(e)),
     ];
+    if (transport.onCalibrationWindow) this.#unsubscribe.push(transport.onCalibrationWindow((w) => (this.#calibrationDue = w)));
     try {
-      const [opened] = await Promise.all([this.#bridge.open(signal, this.#config), transport.connect(signal)]);
+      const [opened] = await Promise.all([this.#bridge.open(signal, this.#config, this.#openOptions), transport.connect(signal)]);
       this.#opened = opened;
       this.#layout = opened.layout;
       this.#schedule();
@@ -134,6 +166,7 @@ export class CaptureSession {
   async stop(): Promise<void> {
     clearTimeout(this.#timer);
     this.#timer = undefined;
+    this.#calibrationDue = undefined;
     this.#unsubscribe.forEach((u) => u());
     this.#unsubscribe = [];
     const t = this.#transport;
@@ -178,32 +211,59 @@ export class CaptureSession {
   }
 
   #schedule() {
+    clearTimeout(this.#timer);
     this.#timer = setTimeout(() => void this.#tick(), this.#tickMs);
+  }
+
+  /** New data: step now unless a step is running (it picks the data up when done). */
+  #kick() {
+    if (this.#stepping || !this.#opened || this.#abort.signal.aborted) return;
+    clearTimeout(this.#timer);
+    this.#timer = setTimeout(() => void this.#tick(), 0);
   }
 
   async #tick(): Promise<void> {
     const signal = this.#abort.signal;
-    if (signal.aborted) return;
+    if (signal.aborted || this.#stepping) return;
+    this.#stepping = true;
     try {
       if (this.#beforeRestart) {
         const old = this.#beforeRestart;
         this.#beforeRestart = undefined;
         this.#emitFrames(await this.#bridge.step(signal, packBatch(old, this.#originMs), this.nowMs(), false));
-        this.#layout = (await this.#bridge.open(signal, this.#config)).layout;
+        this.#layout = (await this.#bridge.open(signal, this.#config, this.#openOptions)).layout;
+        this.perf.restart();
       }
-      const batch = packBatch(this.#pending, this.#originMs);
+      const sent = this.#pending;
+      const batch = packBatch(sent, this.#originMs);
       this.#pending = [];
       const now = this.nowMs();
       const wantStats = now - this.#lastStatsMs >= this.#statsEveryMs;
       const result = await this.#bridge.step(signal, batch, now, wantStats);
-      if (signal.aborted) return;
+      if (signal.aborted) {
+        this.#stepping = false;
+        return;
+      }
+      // Latency counts steps that gave poses (or frames, when no model runs): before the
+      // T-pose the model is idle and the step is the fusion core's alone.
+      const { coreMs, modelMs, posedFrames } = result.timing;
+      if (result.frameCount > 0 && (posedFrames > 0 || !this.#opened?.poseModel)) {
+        const done = this.#clock();
+        for (const n of sent) this.perf.latencyMs.add(done - n.hostTimeMs);
+        this.perf.coreMs.add(coreMs / result.frameCount);
+        if (posedFrames > 0) this.perf.modelMs.add(modelMs / posedFrames);
+      }
       this.#emitFrames(result);
       if (result.stats) {
         this.#lastStatsMs = now;
         this.stats.emit(result.stats);
       }
-      this.#schedule();
+      await this.#runDueCalibration(signal);
+      this.#stepping = false;
+      if (this.#pending.length > 0) this.#kick();
+      else this.#schedule();
     } catch (e) {
+      this.#stepping = false;
       if (signal.aborted) return;
       const err = e instanceof Error ? e : new Error(String(e));
       await this.stop();
@@ -211,7 +271,24 @@ export class CaptureSession {
     }
   }
 
+  /** Runs the stream's calibration steps once its window is in the core. */
+  async #runDueCalibration(signal: AbortSignal): Promise<void> {
+    const w = this.#calibrationDue;
+    if (!w || this.#clock() < w.endMs + this.#tickMs) return;
+    this.#calibrationDue = undefined;
+    for (const step of w.steps) {
+      const r = await this.#bridge.calibrate(signal, step, w.startMs - this.#originMs, w.endMs - this.#originMs);
+      if (signal.aborted) return;
+      this.autoCalibrations.emit(r);
+    }
+  }
+
   #emitFrames(r: StepResult) {
-    if (r.frameCount > 0 && this.#layout) this.frames.emit({ frames: r.frames, count: r.frameCount, layout: this.#layout });
+    const layout = this.#layout;
+    if (r.frameCount === 0 || !layout) return;
+    const t = typeof layout.time_s === 'number' ? layout.time_s : layout.time_s[0];
+    const period = 1 / this.#config.model_rate_hz;
+    for (let k = 0; k < r.frameCount; k++) this.perf.frameAt(r.frames[k * layout.stride + t]!, period);
+    this.frames.emit({ frames: r.frames, count: r.frameCount, layout });
   }
 }

@@ -1,6 +1,6 @@
 // The demo: a raw stream shipped in public/demo/ (see public/demo/README.md), fetched
 // from this origin and replayed in real time, looping. Works without Web Bluetooth.
-import type { LinkEvent, Notification, Transport } from '../shared/transport';
+import type { CalibrationWindow, LinkEvent, Notification, Transport } from '../shared/transport';
 import { abortError } from '../shared/transport';
 import { isRawStream } from '../shared/raw-stream';
 import { ReplayTransport } from './replay-transport';
@@ -14,6 +14,8 @@ export interface DemoEntry {
   title: string;
   /** Where the stream comes from and under which licence. */
   source: string;
+  /** The still T-pose at the stream's start, seconds from its first record. */
+  calibration?: { still_s: [number, number] };
 }
 
 /** Reads the demo list (public/demo/index.json). */
@@ -36,11 +38,31 @@ export class DemoTransport implements Transport {
   readonly #url: string;
   readonly #notifications = new Emitter<Notification>();
   readonly #linkEvents = new Emitter<LinkEvent>();
+  readonly #calibrationWindows = new Emitter<CalibrationWindow>();
+  readonly #still: [number, number] | undefined;
   #replay: ReplayTransport | undefined;
 
-  /** `url`: a raw stream (optionally gzip), usually `demo/<file>` on this origin. */
-  constructor(url: string | URL) {
+  /** `url`: a raw stream (optionally gzip), usually `demo/<file>` on this origin;
+   * `entry`: its index.json entry (its still T-pose window calibrates each pass). */
+  constructor(url: string | URL, entry?: Pick<DemoEntry, 'calibration'>) {
     this.#url = String(url);
+    this.#still = entry?.calibration?.still_s;
+  }
+
+  /** Host time at which the current pass reaches `offsetS` s of stream time (NaN before connect). */
+  hostTimeAt(offsetS: number): number {
+    return this.#replay ? this.#replay.hostTimeAt(offsetS) : Number.NaN;
+  }
+
+  onCalibrationWindow(listener: (w: CalibrationWindow) => void) {
+    return this.#calibrationWindows.on(listener);
+  }
+
+  /** The current pass's still T-pose: the still and T-pose steps, as the training data's. */
+  #announceCalibration(replay: ReplayTransport) {
+    if (!this.#still) return;
+    const [a, b] = this.#still;
+    this.#calibrationWindows.emit({ startMs: replay.hostTimeAt(a), endMs: replay.hostTimeAt(b), steps: ['still', 'tpose'] });
   }
 
   onNotification(listener: (n: Notification) => void) {
@@ -62,9 +84,13 @@ export class DemoTransport implements Transport {
       if (signal?.aborted) throw abortError(signal);
       const replay = new ReplayTransport(bytes, { loop: true, label: 'demo' });
       replay.onNotification((n) => this.#notifications.emit(n));
-      replay.onLink((e) => this.#linkEvents.emit(e));
+      replay.onLink((e) => {
+        this.#linkEvents.emit(e);
+        if (e.state === 'restarted') this.#announceCalibration(replay);
+      });
       this.#replay = replay;
       await replay.connect(signal);
+      this.#announceCalibration(replay);
     } catch (e) {
       this.#linkEvents.emit({ state: 'failed', link: 'demo', error: e instanceof Error ? e : new Error(String(e)) });
       throw e;

@@ -1,6 +1,7 @@
 // Replays a raw stream (docs/recording-format.md) through the same path as a live
 // capture: every notification is emitted when its recorded arrival time comes round,
-// stamped with the current host time, so the pipeline cannot tell it from a live link.
+// stamped with that time on the host clock, so the pipeline cannot tell it from a live
+// link. (A latency measured from that stamp includes the replay timer's lateness.)
 import { Emitter } from '../../../commons/emitter';
 import { NODE_NAMES } from '../../../shared/protocol';
 import { hostNow } from '../../../shared/clock';
@@ -51,6 +52,12 @@ export class ReplayTransport implements Transport {
     const first = this.#records[0]!.timeUs;
     const gapUs = this.#records.length > 1 ? (last - first) / (this.#records.length - 1) : 10_000;
     this.#periodMs = (last - first + gapUs) / 1000;
+  }
+
+  /** Host time at which the current pass reaches `offsetS` seconds after the stream's
+   * first record (stream time, as in public/demo/index.json). */
+  hostTimeAt(offsetS: number): number {
+    return this.#startMs + (this.#records[0]!.timeUs / 1000 + offsetS * 1000) / this.#speed;
   }
 
   /** Length of one pass at speed 1, ms. */

@@ -35,8 +35,18 @@ export function timeOffset(layout: FrameLayout): number {
 /** Which core the worker runs: the Rust pipeline, or the decode-only stand-in. */
 export type CoreKind = 'pipeline' | 'interim';
 
+/** How the worker opens a session, beside the core's own config. */
+export interface OpenOptions {
+  /** Base URL of the pose model (`<url>.onnx` + `<url>.json`, e.g. `models/uip`); none: no poses. */
+  poseModelUrl?: string;
+}
+
 export interface OpenResult {
   layout: FrameLayout;
   coreKind: CoreKind;
   protocolVersion: number;
+  /** The pose model that runs, when one does. */
+  poseModel?: { name: string; params: number; licence: string };
+  /** Why no pose model runs although one was asked for. */
+  poseModelError?: string;
 }

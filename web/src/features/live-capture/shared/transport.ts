@@ -48,6 +48,19 @@ export interface Transport {
   onNotification(listener: (n: Notification) => void): Unsubscribe;
   /** Link state changes (`restarted`: a replay looped, node clocks and sequence numbers jump back). */
   onLink(listener: (e: LinkEvent) => void): Unsubscribe;
+  /**
+   * Streams that carry their own calibration (the demo: its wearer stands still in a
+   * T-pose before moving) announce, once per pass, the window the pipeline calibrates
+   * over, the way the training data was calibrated. Live links have none.
+   */
+  onCalibrationWindow?(listener: (w: CalibrationWindow) => void): Unsubscribe;
+}
+
+/** A window of a stream to calibrate over, host clock, with the steps to run on it. */
+export interface CalibrationWindow {
+  startMs: number;
+  endMs: number;
+  steps: readonly ('still' | 'tpose' | 'heading')[];
 }
 
 /** The error an aborted operation rejects with (a DOMException named AbortError). */

@@ -46,7 +46,7 @@ describe('pipeline worker API (interim core)', () => {
       { bytes: enc.concat([imu('head', 1)]), hostTimeMs: 1030 }, // duplicate
       { bytes: enc.concat([status('head', 0), distances('head', 0)]), hostTimeMs: 1040 },
     ];
-    const r = api.step(packBatch(notes, 0), 1100, true);
+    const r = await api.step(packBatch(notes, 0), 1100, true);
     const head = r.stats!.nodes.find((n) => n.name === 'head')!;
     const lw = r.stats!.nodes.find((n) => n.name === 'left_wrist')!;
     // IMU, UWB and status sequence numbers are tracked apart, as in uip-fusion.
@@ -67,7 +67,7 @@ describe('pipeline worker API (interim core)', () => {
 
   it('frames hold the latest IMU sample in m/s² and rad/s, and distances in m', async () => {
     const { layout } = await api.open({ model_rate_hz: 50, body_height_m: 1.75 });
-    const r = api.step(packBatch([{ bytes: enc.concat([imu('head', 0, 1000), distances('head', 0)]), hostTimeMs: 0 }], 0), 0, false);
+    const r = await api.step(packBatch([{ bytes: enc.concat([imu('head', 0, 1000), distances('head', 0)]), hostTimeMs: 0 }], 0), 0, false);
     expect(r.frameCount).toBe(1);
     expect(r.stats).toBeUndefined();
     const [ao] = layoutRange(layout, 'acc_mps2')!;
@@ -90,7 +90,7 @@ describe('pipeline worker API (interim core)', () => {
     bad[bad.length - 1]! ^= 0xff; // CRC
     const both = new Uint8Array([...good, ...bad]);
     expect(packetsPrefix(both, 1)).toEqual(good);
-    const r = api.step(packBatch([{ bytes: both, hostTimeMs: 5 }], 0), 5, true);
+    const r = await api.step(packBatch([{ bytes: both, hostTimeMs: 5 }], 0), 5, true);
     const rk = r.stats!.nodes.find((n) => n.name === 'right_knee')!;
     expect(rk.packets).toBe(1);
     expect(r.stats!.decode_errors).toEqual({ bad_crc: 1 });
@@ -98,7 +98,7 @@ describe('pipeline worker API (interim core)', () => {
 
   it('throws before open and refuses calibration with a reason', async () => {
     const fresh = createPipelineApi(async () => decodeOnly);
-    expect(() => fresh.step(packBatch([], 0), 0, false)).toThrow(/not open/);
+    await expect(fresh.step(packBatch([], 0), 0, false)).rejects.toThrow(/not open/);
     await fresh.open({ model_rate_hz: 60, body_height_m: 1.75 });
     const c = fresh.calibrate('still', 0, 1000);
     expect(c.step).toBe('still');
@@ -146,7 +146,7 @@ describe('core selection', () => {
     const opened = await withPipeline.open({ model_rate_hz: 60, body_height_m: 1.8 });
     expect(opened.coreKind).toBe('pipeline');
     expect(JSON.parse(seen[0]!)).toEqual({ model_rate_hz: 60, body_height_m: 1.8 });
-    const r = withPipeline.step(packBatch([], 0), 0, true);
+    const r = await withPipeline.step(packBatch([], 0), 0, true);
     expect([r.frameCount, r.stats?.nodes]).toEqual([1, []]);
     expect(withPipeline.calibrate('tpose', 0, 1)).toEqual({ ok: true, step: 'tpose' });
   });
@@ -171,7 +171,7 @@ describe('the wasm Pipeline through the worker API', () => {
         notes.push({ bytes: enc.concat([{ node: 'pelvis', seq: 3 * k + g / 2, body: { kind: 'gateway', round: k, packets: packets.slice(g, g + 2) } }]), hostTimeMs: 20 + k * 20 });
       }
     }
-    const r = real.step(packBatch(notes, 0), 3020, true);
+    const r = await real.step(packBatch(notes, 0), 3020, true);
     expect(r.frameCount).toBeGreaterThan(100);
     expect(r.frames.length).toBe(r.frameCount * opened.layout.stride);
     const stats = r.stats!;

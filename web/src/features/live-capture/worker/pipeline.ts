@@ -1,10 +1,14 @@
-// The pipeline worker's API: owns the wasm core (and, later, the onnxruntime-web
-// session). Runs inside the worker (worker/pipeline.worker.ts); the page reaches it
-// through PipelineBridge. No DOM.
+// The pipeline worker's API: owns the wasm core and the pose model (onnxruntime-web).
+// Runs inside the worker (worker/pipeline.worker.ts); the page reaches it through
+// PipelineBridge. No DOM.
 import type { CalibrationResult, CalibrationStep } from '../../calibration/shared/steps';
+import { withPoseFields } from '../../pose/shared/pose-layout';
+import type { PoseModel } from '../../pose/worker/pose-model';
+import { POSE_STEP_FLOATS } from '../../pose/worker/pose-model';
 import type { PipelineStats } from '../../status/shared/stats';
 import { forEachInBatch, type NotificationBatch } from '../shared/batch';
-import type { FrameLayout, OpenResult, PipelineConfig } from '../shared/pipeline-config';
+import type { FrameLayout, OpenOptions, OpenResult, PipelineConfig } from '../shared/pipeline-config';
+import { layoutRange } from '../shared/pipeline-config';
 import { createCore, type CaptureCore, type CoreModule } from './core';
 
 export interface StepResult {
@@ -13,20 +17,83 @@ export interface StepResult {
   frameCount: number;
   /** Present when asked for. */
   stats?: PipelineStats;
+  /** Worker time spent in this step, ms: the fusion core and the pose model, and the
+   * frames the model posed. */
+  timing: { coreMs: number; modelMs: number; posedFrames: number };
 }
 
-export function createPipelineApi(loadModule: () => Promise<CoreModule>) {
-  let module: Promise<CoreModule> | undefined;
-  let session: { core: CaptureCore; layout: FrameLayout } | undefined;
+/** Loads the pose model at a base URL (`<url>.onnx` + `<url>.json`). */
+export type PoseModelLoader = (baseUrl: string) => Promise<PoseModel>;
 
-  const open = (): { core: CaptureCore; layout: FrameLayout } => {
+interface Session {
+  core: CaptureCore;
+  /** The core's own frame layout. */
+  coreLayout: FrameLayout;
+  /** What the page gets: the core's layout, plus the pose fields when a model runs. */
+  layout: FrameLayout;
+  pose: PoseModel | undefined;
+  /** [offset, length] of `model_input` in the core's frames. */
+  input: [number, number] | undefined;
+  /** A T-pose calibration was applied: before it the segment orientations the model
+   * reads are the sensors' own, and its output would be noise. */
+  posed: boolean;
+}
+
+/** Acceleration and orientation slots of the model input (the 15 distances may be NaN). */
+const IMU_INPUT_LEN = 72;
+
+export function createPipelineApi(loadModule: () => Promise<CoreModule>, loadPoseModel?: PoseModelLoader) {
+  let module: Promise<CoreModule> | undefined;
+  let session: Session | undefined;
+  const models = new Map<string, Promise<PoseModel>>();
+
+  const open = (): Session => {
     if (!session) throw new Error('pipeline: not open (call open first)');
     return session;
   };
 
+  const poseModel = (url: string): Promise<PoseModel> => {
+    if (!loadPoseModel) return Promise.reject(new Error('this worker has no pose model runtime'));
+    let p = models.get(url);
+    if (!p) {
+      p = loadPoseModel(url);
+      models.set(url, p);
+      p.catch(() => models.delete(url)); // a later open retries
+    }
+    return p;
+  };
+
+  /** Runs the model over the core's frames; returns frames in the page's layout. */
+  const runPose = async (s: Session, core: Float32Array, count: number): Promise<{ frames: Float32Array; posed: number }> => {
+    const pose = s.pose!;
+    const inStride = s.coreLayout.stride;
+    const outStride = s.layout.stride;
+    const out = new Float32Array(count * outStride);
+    const [inputAt, inputLen] = s.input!;
+    let posed = 0;
+    for (let k = 0; k < count; k++) {
+      const frame = core.subarray(k * inStride, (k + 1) * inStride);
+      out.set(frame, k * outStride);
+      const input = frame.subarray(inputAt, inputAt + inputLen);
+      const at = k * outStride + inStride;
+      // Before the T-pose there is nothing to pose; a frame with a stale node has no
+      // orientation to give (the model would carry NaN in its state for good). Such
+      // frames get no pose (NaN: the avatar holds its last one).
+      if (!s.posed || !input.subarray(0, IMU_INPUT_LEN).every(Number.isFinite)) {
+        out.fill(Number.NaN, at, at + POSE_STEP_FLOATS);
+        continue;
+      }
+      await pose.step(input, out, at);
+      posed += 1;
+    }
+    return { frames: out, posed };
+  };
+
   return {
-    /** Starts (or restarts) a session: a fresh core with `config`. Loads wasm on first use. */
-    async open(config: PipelineConfig): Promise<OpenResult> {
+    /** Starts (or restarts) a session: a fresh core with `config`, and the pose model of
+     * `options.poseModelUrl` with zero state. Loads wasm (and the model) on first use. A
+     * model that fails to load leaves the session running without poses, and says why. */
+    async open(config: PipelineConfig, options: OpenOptions = {}): Promise<OpenResult> {
       const mod = await (module ??= loadModule().catch((e: unknown) => {
         module = undefined; // let a later open retry
         throw new Error(`pipeline: the wasm core failed to load: ${e instanceof Error ? e.message : String(e)}`);
@@ -34,26 +101,62 @@ export function createPipelineApi(loadModule: () => Promise<CoreModule>) {
       session?.core.free();
       session = undefined;
       const { core, layout, kind } = createCore(mod, JSON.stringify(config));
-      session = { core, layout };
-      return { layout, coreKind: kind, protocolVersion: mod.protocolVersion() };
+      const input = layoutRange(layout, 'model_input');
+      let pose: PoseModel | undefined;
+      let poseError: string | undefined;
+      if (options.poseModelUrl) {
+        if (!input) poseError = 'the core emits no model input';
+        else {
+          try {
+            pose = await poseModel(options.poseModelUrl);
+            pose.reset();
+          } catch (e) {
+            poseError = e instanceof Error ? e.message : String(e);
+          }
+        }
+      }
+      session = { core, coreLayout: layout, layout: pose ? withPoseFields(layout) : layout, pose, input, posed: false };
+      return {
+        layout: session.layout,
+        coreKind: kind,
+        protocolVersion: mod.protocolVersion(),
+        poseModel: pose ? { name: pose.sidecar.model, params: pose.sidecar.params, licence: pose.sidecar.licence } : undefined,
+        poseModelError: poseError,
+      };
     },
 
-    /** Pushes a batch of notifications, then emits every frame due by `nowMs`. */
-    step(batch: NotificationBatch, nowMs: number, wantStats: boolean): StepResult {
-      const { core, layout } = open();
+    /** Pushes a batch of notifications, then emits every frame due by `nowMs` (with its
+     * pose when a model runs). */
+    async step(batch: NotificationBatch, nowMs: number, wantStats: boolean): Promise<StepResult> {
+      const s = open();
+      const t0 = performance.now();
+      const { core } = s;
       if (core.pushMany) {
         if (batch.lengths.length > 0) core.pushMany(batch.bytes, batch.lengths, batch.timesMs);
       } else forEachInBatch(batch, (bytes, t) => core.push(bytes, t));
-      const frameCount = core.poll(nowMs);
-      const frames = frameCount > 0 ? core.takeFrames() : new Float32Array(0);
+      const ready = core.poll(nowMs);
+      let frames = ready > 0 ? core.takeFrames() : new Float32Array(0);
+      const count = frames.length / s.coreLayout.stride;
+      const t1 = performance.now();
+      let posedFrames = 0;
+      if (s.pose && count > 0) ({ frames, posed: posedFrames } = await runPose(s, frames, count));
+      const t2 = performance.now();
       const stats = wantStats ? (JSON.parse(core.statsJson(nowMs)) as PipelineStats) : undefined;
-      return { frames, frameCount: frames.length / layout.stride, stats };
+      return { frames, frameCount: count, stats, timing: { coreMs: t1 - t0, modelMs: t2 - t1, posedFrames } };
     },
 
     /** Runs one calibration step over [startMs, endMs] (session clock). A refusal is a
-     * result with `ok: false` and a reason, not an error. */
+     * result with `ok: false` and a reason, not an error. An applied T-pose starts the
+     * pose model afresh (zero state, the body at the origin): a new calibration is a new
+     * start, as every training clip began after its own. */
     calibrate(step: CalibrationStep, startMs: number, endMs: number): CalibrationResult {
-      return JSON.parse(open().core.calibrate(step, startMs, endMs)) as CalibrationResult;
+      const s = open();
+      const r = JSON.parse(s.core.calibrate(step, startMs, endMs)) as CalibrationResult;
+      if (r.ok && step === 'tpose') {
+        s.posed = true;
+        s.pose?.reset();
+      }
+      return r;
     },
 
     close(): void {

@@ -1,14 +1,46 @@
-// Placeholder of the avatar view: the model (ONNX) and the avatar (body.glb) come from
-// other issues. When they land, this panel hosts a three.js SkeletonView fed by the
-// worker's pose frames.
-import { h } from '../../../commons/dom';
+// The avatar panel of the main screen: the live avatar, which model runs (or why none
+// does), and a follow-camera switch. The body is public/avatar/body.glb (CC0).
+import { h, setText } from '../../../commons/dom';
 import { t } from '../../../i18n';
+import type { CaptureSession } from '../../live-capture/client/capture-session';
+import type { OpenResult } from '../../live-capture/shared/pipeline-config';
+import { LiveAvatar } from './live-avatar';
 
 export class ViewerPanel {
-  readonly el = h(
-    'section',
-    { class: 'panel viewer', 'aria-labelledby': 'viewer-heading' },
-    h('h2', { id: 'viewer-heading' }, t('viewer-heading')),
-    h('p', {}, t('viewer-unavailable')),
-  );
+  readonly el: HTMLElement;
+  readonly avatar: LiveAvatar;
+  readonly #model = h('p', { class: 'viewer-model', 'data-testid': 'pose-model' }, t('viewer-model-none'));
+  readonly #stage = h('div', { class: 'avatar-stage', 'data-testid': 'avatar-stage' });
+
+  constructor(glbUrl: string) {
+    const follow = h('input', { type: 'checkbox', id: 'viewer-follow', checked: true });
+    follow.addEventListener('change', () => (this.avatar.scene.followBody = follow.checked));
+    this.el = h(
+      'section',
+      { class: 'panel viewer', 'aria-labelledby': 'viewer-heading' },
+      h('h2', { id: 'viewer-heading' }, t('viewer-heading')),
+      this.#stage,
+      h('div', { class: 'viewer-controls' }, h('label', { for: 'viewer-follow' }, follow, ' ', t('viewer-follow')), this.#model),
+    );
+    this.avatar = new LiveAvatar(this.#stage);
+    this.avatar.load(glbUrl).catch((e: unknown) => setText(this.#model, t('viewer-avatar-failed', { error: String(e) })));
+  }
+
+  attach(session: CaptureSession): void {
+    session.frames.on((e) => this.avatar.onFrames(e));
+  }
+
+  /** A session opened (model info) or stopped (undefined). */
+  setSession(opened: OpenResult | undefined): void {
+    if (!opened) {
+      this.avatar.stop();
+      setText(this.#model, t('viewer-model-none'));
+      return;
+    }
+    this.avatar.start();
+    if (opened.poseModel) {
+      const m = opened.poseModel;
+      setText(this.#model, t('viewer-model', { name: m.name, params: (m.params / 1e6).toFixed(2), licence: m.licence }));
+    } else setText(this.#model, t('viewer-model-missing', { error: opened.poseModelError ?? t('viewer-model-none') }));
+  }
 }

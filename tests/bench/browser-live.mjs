@@ -1,0 +1,67 @@
+// Browser bench of the live path (issue "Live capture"): the built app in headless
+// Chromium at 1280×720 plays the demo (six nodes, 100 Hz IMU, 25 Hz UWB rounds, through
+// the gateway link model) for `seconds` after a warm-up, and reads the app's own meters:
+// packet -> pose latency (notification arrival to its step's poses on the page), worker
+// time per frame, model frames missing, and the avatar's render-loop rate.
+// Prints one JSON line. `--write` also puts the figures into docs/results/performance.md.
+import { readFileSync, writeFileSync } from 'node:fs';
+import { cpus, loadavg } from 'node:os';
+import { launch } from '../browser/support/browser.mjs';
+import { serveDist } from '../browser/support/server.mjs';
+
+const seconds = Number(process.argv.find((a) => /^\d+$/.test(a)) ?? 20);
+const server = await serveDist();
+const browser = await launch({ bluetooth: false });
+const page = await (await browser.newContext({ viewport: { width: 1280, height: 720 } })).newPage();
+await page.goto(server.url);
+await page.click('#source-demo');
+await page.waitForFunction(() => (window.__uip?.avatar.poses ?? 0) > 30, null, { timeout: 60_000, polling: 200 });
+await page.evaluate(() => window.__uip.session.perf.reset());
+const fps = [];
+for (let s = 0; s < seconds; s++) {
+  await page.waitForTimeout(1000);
+  fps.push(await page.evaluate(() => window.__uip.avatar.fps));
+}
+const perf = await page.evaluate(() => window.__uip.session.perf.snapshot());
+const renderer = await page.evaluate(() => window.__uip.avatar.scene.lite ? 'software (lite)' : 'GPU');
+await browser.close();
+await server.close();
+fps.sort((a, b) => a - b);
+const result = {
+  seconds,
+  latency_median_ms: +perf.latencyMedianMs.toFixed(2),
+  latency_p95_ms: +perf.latencyP95Ms.toFixed(2),
+  fusion_ms_per_frame: +perf.coreMsPerFrame.toFixed(3),
+  model_ms_per_frame: +perf.modelMsPerFrame.toFixed(3),
+  frames: perf.frames,
+  frames_missing: perf.droppedFrames,
+  render_fps_median: fps[fps.length >> 1],
+  render_fps_min: fps[0],
+  renderer,
+  cpus: cpus().length,
+  load_avg_1m: +loadavg()[0].toFixed(2),
+};
+console.log(JSON.stringify(result));
+
+if (process.argv.includes('--write')) {
+  const path = new URL('../../docs/results/performance.md', import.meta.url);
+  const doc = readFileSync(path, 'utf8');
+  const start = '<!-- browser-live:start -->';
+  const end = '<!-- browser-live:end -->';
+  const body = `${start}
+Measured by \`node tests/bench/browser-live.mjs ${seconds} --write\` (part of \`npm run bench\`) on ${new Date().toISOString().slice(0, 10)}:
+headless Chromium, ${result.renderer} WebGL, ${result.cpus} CPU cores, 1-minute load average ${result.load_avg_1m} at the end.
+Demo stream, six nodes at 100 Hz, ${seconds} s after the warm-up.
+
+| figure | value | target |
+|---|---|---|
+| packet → pose latency, median | ${result.latency_median_ms} ms | ≤ 10 ms |
+| packet → pose latency, 95th percentile | ${result.latency_p95_ms} ms | |
+| fusion core per frame (worker), median | ${result.fusion_ms_per_frame} ms | |
+| pose model per frame (worker, onnxruntime-web wasm), median | ${result.model_ms_per_frame} ms | |
+| model frames received / missing | ${result.frames} / ${result.frames_missing} | |
+| avatar render loop, median (min) of ${seconds} one-second counts | ${result.render_fps_median} (${result.render_fps_min}) fps | ≥ 55 fps |
+${end}`;
+  const next = doc.includes(start) ? doc.replace(new RegExp(`${start}[\\s\\S]*?${end}`), body) : `${doc.trimEnd()}\n\n## Live capture in the browser\n\n${body}\n`;
+  writeFileSync(path, next);
+}

@@ -1,0 +1,97 @@
+// Demo mode, end to end: the demo stream (six simulated nodes wearing CMU 02_01, a
+// test-split clip) goes through the worker's fusion core and the shipped pose model,
+// and the avatar's joints follow the clip's ground truth (public/demo/*.truth.f32).
+// Compared root-aligned, as the model's test metric is: positions relative to the pelvis,
+// in a body frame made of the hips and the spine (the ground truth has positions only).
+import assert from 'node:assert/strict';
+import { readFileSync } from 'node:fs';
+import { after, before, test } from 'node:test';
+import { launch, until, watchErrors } from './support/browser.mjs';
+import { serveDist } from './support/server.mjs';
+
+const PUBLIC = new URL('../../public/', import.meta.url);
+const demo = JSON.parse(readFileSync(new URL('demo/index.json', PUBLIC))).streams[0];
+const truthBytes = readFileSync(new URL(`demo/${demo.truth.file}`, PUBLIC));
+const truth = new Float32Array(truthBytes.buffer, truthBytes.byteOffset, truthBytes.byteLength / 4);
+const [truthFrames, J] = demo.truth.shape;
+/** Mean root-aligned position error of the shipped model on the test split, cm (docs/results/pose.json). */
+const testError = JSON.parse(readFileSync(process.env.UIP_POSE_JSON ?? new URL('../../docs/results/pose.json', import.meta.url))).models.uip.pos_err_cm;
+
+let server;
+let browser;
+before(async () => {
+  server = await serveDist();
+  browser = await launch({ bluetooth: false });
+});
+after(async () => {
+  await browser?.close();
+  await server?.close();
+});
+
+const sub = (a, b) => [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+const dot = (a, b) => a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+const cross = (a, b) => [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
+const unit = (a) => a.map((v) => v / Math.hypot(...a));
+
+/** Joints (J × [x, y, z]) relative to the pelvis, in the frame of hips (x) and spine (y). */
+function rootAligned(joints) {
+  const x = unit(sub(joints[1], joints[2]));
+  const z = unit(cross(x, sub(joints[3], joints[0])));
+  const y = cross(z, x);
+  return joints.map((p) => {
+    const d = sub(p, joints[0]);
+    return [dot(d, x), dot(d, y), dot(d, z)];
+  });
+}
+
+const truthAt = (k) => Array.from({ length: J }, (_, j) => Array.from(truth.subarray((k * J + j) * 3, (k * J + j) * 3 + 3)));
+
+test('demo: the avatar moves and follows the ground truth within the model test error', async () => {
+  const page = await browser.newPage({ viewport: { width: 1280, height: 720 } });
+  const errors = watchErrors(page);
+  await page.goto(server.url);
+  const t0 = Date.now();
+  await page.click('#source-demo');
+  await until(page, () => (window.__uip?.avatar.poses ?? 0) > 10, null, { timeout: 30_000, what: 'poses on the avatar' });
+  const firstPoseS = (Date.now() - t0) / 1000;
+  assert.match(await page.getByTestId('pose-model').textContent(), /Pose model: uip/);
+  assert.match(await page.getByTestId('calibration-auto').textContent(), /T-pose .*applied/);
+
+  // Sample what the avatar shows with the time of its pose, over one pass of the clip.
+  const samples = [];
+  const clipS = truthFrames / demo.truth.fps;
+  while (samples.length < 400) {
+    const s = await page.evaluate((truthS) => {
+      const { session, avatar } = window.__uip;
+      const originMs = performance.timeOrigin + performance.now() - session.nowMs();
+      // Stream time of the pose on show, relative to the clip's first truth frame.
+      const clipT = (avatar.drawnTimeS * 1000 + originMs - session.transport.hostTimeAt(truthS)) / 1000;
+      return { clipT, joints: avatar.scene.joints() };
+    }, demo.truth.first_frame_stream_s);
+    if (s.clipT >= 0 && s.clipT < clipS) samples.push(s);
+    else if (samples.length > 0 && s.clipT >= clipS) break;
+    await page.waitForTimeout(40);
+  }
+  assert.ok(samples.length >= 30, `only ${samples.length} samples inside the clip`);
+
+  let sum = 0;
+  let n = 0;
+  const pelvisTrack = [];
+  for (const { clipT, joints } of samples) {
+    const k = Math.round(clipT * demo.truth.fps);
+    if (k < 0 || k >= truthFrames) continue;
+    const a = rootAligned(joints);
+    const b = rootAligned(truthAt(k));
+    for (let j = 0; j < J; j++) sum += Math.hypot(...sub(a[j], b[j]));
+    n += J;
+    pelvisTrack.push(joints[0]);
+  }
+  const errCm = (100 * sum) / n;
+  // The body walks: its pelvis travels, and its pose changes between samples.
+  const travel = Math.hypot(...sub(pelvisTrack.at(-1), pelvisTrack[0]));
+  console.log(`first pose after ${firstPoseS.toFixed(1)} s; ${samples.length} samples; root-aligned joint error ${errCm.toFixed(1)} cm (model test error ${testError.toFixed(1)} cm); pelvis travel ${travel.toFixed(2)} m`);
+  assert.ok(errCm <= 1.5 * testError, `avatar is ${errCm.toFixed(1)} cm from the truth, model test error ${testError.toFixed(1)} cm`);
+  assert.ok(travel > 0.5, `the pelvis moved only ${travel.toFixed(2)} m over a walk`);
+  assert.deepEqual(errors, []);
+  await page.close();
+});
