@@ -9,7 +9,9 @@
 // stream, `fake.sent[node]` counts IMU and UWB packets sent per node (the kinds whose
 // sequence numbers a receiver counts; status packets are not), `fake.skipped[node]` the IMU
 // packets deliberately left out (dropImuEvery) that a receiver can notice, `fake.commands` lists control
-// writes as {device, command}.
+// writes as {device, command}. `fake.setMotion('still')` makes every node hold still
+// (accelerometer reading `cfg.stillAccCounts[node]`, a constant gyro bias) until
+// `fake.setMotion('moving')` (the default: every node swings).
 
 export function fakeBluetooth(config, encodePackets) {
   const SERVICE = '752f0001-e205-4f95-959b-f08186f1b9c5';
@@ -23,8 +25,10 @@ export function fakeBluetooth(config, encodePackets) {
     dropImuEvery: 0, // skip every n-th IMU packet of `dropNode` (seq still advances): packet loss
     dropNode: 'left_knee',
     rememberGranted: true, // whether getDevices() exists
+    stillAccCounts: {}, // node -> accelerometer counts (±16 g range) while still; default 1 g on -y
     ...config,
   };
+  let motion = 'moving';
 
   const sent = Object.fromEntries(NODES.map((n) => [n, 0]));
   // Skipped IMU packets a receiver can notice: those followed by a packet that was sent
@@ -134,7 +138,8 @@ export function fakeBluetooth(config, encodePackets) {
     skipped[node] += pendingSkips[node];
     pendingSkips[node] = 0;
     const phase = r * 0.05 + NODES.indexOf(node);
-    const samples = [0, 1].map((i) => [
+    const still = cfg.stillAccCounts[node] ?? [0, -2048, 0];
+    const samples = [0, 1].map((i) => motion === 'still' ? [i * 1000, ...still.map(Math.round), 3, -2, 1] : [
       i * 1000,
       Math.round(400 * Math.sin(phase)),
       Math.round(-2048 + 100 * Math.cos(phase)),
@@ -196,6 +201,15 @@ export function fakeBluetooth(config, encodePackets) {
     }
   }
 
+  // Node clocks run in real time, as a real node's do: each timer tick sends every round
+  // that has come due (a late tick catches up), so sample times never drift from the host.
+  let clockStartMs = 0;
+  function streamDue() {
+    const due = Math.floor((performance.now() - clockStartMs) / cfg.periodMs);
+    for (let n = 0; round <= due && n < 50; n++) streamRound();
+    if (round <= due) clockStartMs = performance.now() - round * cfg.periodMs; // far behind: skip ahead
+  }
+
   let timer = null;
   const fake = {
     sent,
@@ -204,11 +218,17 @@ export function fakeBluetooth(config, encodePackets) {
     devices,
     granted,
     start() {
-      if (!timer) timer = setInterval(streamRound, cfg.periodMs);
+      if (timer) return;
+      clockStartMs = performance.now() - round * cfg.periodMs;
+      timer = setInterval(streamDue, cfg.periodMs);
     },
     stop() {
       clearInterval(timer);
       timer = null;
+    },
+    /** 'still' (every node at rest) or 'moving'. */
+    setMotion(m) {
+      motion = m;
     },
     /** Cuts `node`'s link (gateway mode: the gateway's); unreachable for `downMs`. */
     drop(node, downMs = 300) {
