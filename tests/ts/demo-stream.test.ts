@@ -1,12 +1,13 @@
 // The committed demo stream (public/demo/cmu-02_01.uipraw.gz, made by the Rust simulator
-// through `python -m train.demo_stream`) parses as a raw stream with the app's reader,
+// through `python -m train.demo_stream`) parses as a raw stream with the core's reader (through the worker codec),
 // every notification decodes with the wasm core, and the wasm Pipeline turns it into
 // 60 Hz frames with every pair ranged.
 import { readFileSync } from 'node:fs';
 import { gunzipSync } from 'node:zlib';
 import { beforeAll, describe, expect, it } from 'vitest';
 import init, { Pipeline, decodePackets, frameLayout } from '../../web/src/wasm/pkg/uip_wasm.js';
-import { MAX_NOTIFICATION_BYTES, parseRawStream } from '../../web/src/features/live-capture/shared/raw-stream';
+import { MAX_NOTIFICATION_BYTES, type RawRecord } from '../../web/src/features/live-capture/shared/raw-stream';
+import { loadRawStreamCodec } from '../support/raw-stream-codec';
 
 const demo = new URL('../../public/demo/', import.meta.url);
 const index = JSON.parse(readFileSync(new URL('index.json', demo), 'utf8')) as {
@@ -16,12 +17,14 @@ const first = index.streams[0]!;
 
 type Packet = { node: string; body: { kind: string; packets?: Packet[] } };
 
+let records: RawRecord[] = [];
 beforeAll(async () => {
   await init({ module_or_path: readFileSync(new URL('../../web/src/wasm/pkg/uip_wasm_bg.wasm', import.meta.url)) });
+  const codec = await loadRawStreamCodec();
+  records = codec.parse(new Uint8Array(gunzipSync(readFileSync(new URL(first.file, demo)))));
 });
 
 describe('demo stream', () => {
-  const records = parseRawStream(new Uint8Array(gunzipSync(readFileSync(new URL(first.file, demo)))));
 
   it('is the simulator’s CMU 02_01 walk, listed first in index.json', () => {
     expect(first.file).toBe('cmu-02_01.uipraw.gz');

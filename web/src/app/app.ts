@@ -10,13 +10,18 @@ import { DemoTransport, loadDemoIndex, maybeGunzip } from '../features/live-capt
 import { ReplayTransport } from '../features/live-capture/client/replay-transport';
 import { SourcePanel } from '../features/live-capture/client/source-panel';
 import { WebBluetoothTransport } from '../features/live-capture/client/web-bluetooth-transport';
+import { unpackRecords } from '../features/live-capture/shared/raw-stream';
 import type { Transport } from '../features/live-capture/shared/transport';
 import { StatusPanel } from '../features/status/client/status-panel';
 import { ViewerPanel } from '../features/viewer/client/viewer-panel';
 
 export function startApp(root: HTMLElement): void {
   const baseUrl = new URL(import.meta.env.BASE_URL, location.href);
-  const session = new CaptureSession(new PipelineBridge());
+  const bridge = new PipelineBridge();
+  const session = new CaptureSession(bridge);
+  /** The raw-stream reader: the wasm core's, in the worker. */
+  const parseRawStream = async (file: Uint8Array, signal = new AbortController().signal) =>
+    unpackRecords(await bridge.parseRawStream(signal, file));
   const status = new StatusPanel();
   const calibration = new CalibrationPanel();
   const viewer = new ViewerPanel();
@@ -54,9 +59,10 @@ export function startApp(root: HTMLElement): void {
       void run(async () => {
         const [first] = await loadDemoIndex(baseUrl.href);
         if (!first) throw new Error(t('source-demo-missing'));
-        return new DemoTransport(new URL(`demo/${first.file}`, baseUrl));
+        return new DemoTransport(new URL(`demo/${first.file}`, baseUrl), parseRawStream);
       }),
-    replay: (file) => void run(async () => new ReplayTransport(await maybeGunzip(new Uint8Array(await file.arrayBuffer())))),
+    replay: (file) =>
+      void run(async () => new ReplayTransport(await parseRawStream(await maybeGunzip(new Uint8Array(await file.arrayBuffer()))))),
     stop: () =>
       void session.stop().then(() => {
         source.setActive(undefined);

@@ -1,8 +1,8 @@
 //! The raw packet stream container (`docs/recording-format.md`, "raw stream"): BLE
 //! notifications exactly as received, with host arrival times. Written by tools that
-//! produce streams outside the browser (the demo generator, simulators) and read by
-//! Python; the browser's reader is `web/src/features/live-capture/shared/raw-stream.ts`,
-//! and a test checks that it reads what this writes.
+//! The one implementation of the container: the browser calls it through `uip-wasm`
+//! (`encodeRawStream` / `parseRawStream`, in the pipeline worker), Python through
+//! `uip-py` (`uip_core.encode_raw_stream` / `parse_raw_stream`), tools directly.
 
 extern crate std;
 use std::string::String;
@@ -83,15 +83,17 @@ pub fn parse(bytes: &[u8], allow_truncated: bool) -> Result<Vec<RawRecord>, RawS
         let dt = u32::from_le_bytes([head[0], head[1], head[2], head[3]]) as u64;
         let link = head[4];
         let n = u16::from_le_bytes([head[5], head[6]]) as usize;
+        // Checked before the cut-short test: a corrupt length near the end of a file is
+        // corruption, not a crash-truncated tail to drop silently.
+        if n > crate::MAX_PACKET_LEN {
+            return Err(RawStreamError(std::format!("record at byte {at}: {n} bytes exceeds 512")));
+        }
         let Some(value) = bytes.get(at + 7..at + 7 + n) else {
             if allow_truncated {
                 break;
             }
             return Err(RawStreamError(std::format!("record at byte {at} cut short ({n} bytes declared)")));
         };
-        if n > crate::MAX_PACKET_LEN {
-            return Err(RawStreamError(std::format!("record at byte {at}: {n} bytes exceeds 512")));
-        }
         time_us += dt;
         if n > 0 {
             out.push(RawRecord { time_us, link, bytes: value.to_vec() });

@@ -236,3 +236,86 @@ pub fn encode_packets(packets: JsValue) -> Result<Vec<u8>, JsValue> {
     }
     Ok(out)
 }
+
+/// A parsed raw stream as four parallel arrays (one JS crossing per array, not per
+/// record): the notifications' bytes concatenated, each one's length, arrival time (µs
+/// after the recording started) and link (node id, 255 = gateway or unknown).
+#[wasm_bindgen]
+pub struct RawStreamRecords {
+    bytes: Vec<u8>,
+    lengths: Vec<u32>,
+    times_us: Vec<f64>,
+    links: Vec<u8>,
+}
+
+#[wasm_bindgen]
+impl RawStreamRecords {
+    /// Number of notifications.
+    #[wasm_bindgen(getter)]
+    pub fn length(&self) -> usize {
+        self.lengths.len()
+    }
+    pub fn bytes(&self) -> Vec<u8> {
+        self.bytes.clone()
+    }
+    pub fn lengths(&self) -> Vec<u32> {
+        self.lengths.clone()
+    }
+    #[wasm_bindgen(js_name = timesUs)]
+    pub fn times_us(&self) -> Vec<f64> {
+        self.times_us.clone()
+    }
+    pub fn links(&self) -> Vec<u8> {
+        self.links.clone()
+    }
+}
+
+/// Reads a raw stream file (`uip_proto::raw_stream::parse`). Throws an `Error` with
+/// `code` = `"raw_stream"` naming what is wrong and where; `allow_truncated` stops at the
+/// last whole record instead of failing on a cut-short tail.
+#[wasm_bindgen(js_name = parseRawStream)]
+pub fn parse_raw_stream(file: &[u8], allow_truncated: bool) -> Result<RawStreamRecords, JsValue> {
+    let records = uip_proto::raw_stream::parse(file, allow_truncated).map_err(|e| js_error("raw_stream", &e.to_string()))?;
+    let mut out = RawStreamRecords {
+        bytes: Vec::with_capacity(records.iter().map(|r| r.bytes.len()).sum()),
+        lengths: Vec::with_capacity(records.len()),
+        times_us: Vec::with_capacity(records.len()),
+        links: Vec::with_capacity(records.len()),
+    };
+    for r in records {
+        out.lengths.push(r.bytes.len() as u32);
+        out.times_us.push(r.time_us as f64);
+        out.links.push(r.link);
+        out.bytes.extend_from_slice(&r.bytes);
+    }
+    Ok(out)
+}
+
+/// Writes a raw stream file (`uip_proto::raw_stream::encode`) from the same four arrays
+/// `parseRawStream` gives. Times are rounded to whole µs. Throws (`code` =
+/// `"raw_stream"`) on times going back, a gap over 71 minutes or an empty or oversized
+/// notification; (`"arguments"`) when the arrays disagree.
+#[wasm_bindgen(js_name = encodeRawStream)]
+pub fn encode_raw_stream(bytes: &[u8], lengths: &[u32], times_us: &[f64], links: &[u8]) -> Result<Vec<u8>, JsValue> {
+    if lengths.len() != times_us.len() || lengths.len() != links.len() {
+        return Err(js_error("arguments", "lengths, times_us and links differ in length"));
+    }
+    let mut records = Vec::with_capacity(lengths.len());
+    let mut at = 0usize;
+    for i in 0..lengths.len() {
+        let end = at.checked_add(lengths[i] as usize).filter(|&e| e <= bytes.len());
+        let Some(end) = end else {
+            return Err(js_error("arguments", "lengths exceed the byte buffer"));
+        };
+        let t = times_us[i];
+        if !(t.is_finite() && t >= 0.0) {
+            return Err(js_error("raw_stream", &format!("raw stream: record {i} has time {t} µs")));
+        }
+        records.push(uip_proto::raw_stream::RawRecord { time_us: t.round() as u64, link: links[i], bytes: bytes[at..end].to_vec() });
+        at = end;
+    }
+    if at != bytes.len() {
+        return Err(js_error("arguments", "byte buffer longer than the lengths say"));
+    }
+    uip_proto::raw_stream::encode(&records).map_err(|e| js_error("raw_stream", &e.to_string()))
+}

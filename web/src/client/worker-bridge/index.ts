@@ -9,6 +9,7 @@
 // so it lives until `terminate()`.
 import type { CalibrationResult, CalibrationStep } from '../../features/calibration/shared/steps';
 import type { NotificationBatch } from '../../features/live-capture/shared/batch';
+import type { PackedRawRecords } from '../../features/live-capture/shared/raw-stream';
 import type { OpenResult, PipelineConfig } from '../../features/live-capture/shared/pipeline-config';
 import type { PipelineApi, StepResult } from '../../features/live-capture/worker/pipeline';
 import { transferablesOf, type RpcRequest, type RpcResponse } from '../../shared/rpc-messages';
@@ -47,6 +48,17 @@ export class PipelineBridge {
 
   calibrate(signal: AbortSignal, step: CalibrationStep, startMs: number, endMs: number): Promise<CalibrationResult> {
     return this.#call(signal, 'calibrate', [step, startMs, endMs]);
+  }
+
+  /** Reads a raw stream file with the wasm core (the file's buffer is copied, not moved).
+   * Rejects with a `RawStreamError` naming what is wrong and where. */
+  parseRawStream(signal: AbortSignal, file: Uint8Array, allowTruncated = false): Promise<PackedRawRecords> {
+    return this.#call(signal, 'parseRawStream', [file, allowTruncated]);
+  }
+
+  /** Writes records as a raw stream file with the wasm core (their buffers are transferred). */
+  encodeRawStream(signal: AbortSignal, records: PackedRawRecords): Promise<Uint8Array> {
+    return this.#call(signal, 'encodeRawStream', [records], transferablesOf(records));
   }
 
   /** Stops the worker now; pending calls reject. The next call starts a fresh one. */

@@ -3,8 +3,9 @@
 // vectors.
 import { readFileSync } from 'node:fs';
 import { gzipSync } from 'node:zlib';
-import { afterEach, describe, expect, it, vi } from 'vitest';
-import { encodeRawStream, LINK_GATEWAY } from '../shared/raw-stream';
+import { afterEach, beforeAll, describe, expect, it, vi } from 'vitest';
+import { loadRawStreamCodec } from '../../../../../tests/support/raw-stream-codec';
+import { LINK_GATEWAY } from '../shared/raw-stream';
 import type { LinkEvent, Notification } from '../shared/transport';
 import { DemoTransport, loadDemoIndex, maybeGunzip } from './demo-transport';
 
@@ -12,9 +13,14 @@ const vectors = JSON.parse(readFileSync(new URL('../../../../../tests/vectors/pr
   valid: { name: string; hex: string }[];
 };
 const hexBytes = (hex: string) => Uint8Array.from(hex.match(/../g) ?? [], (x) => parseInt(x, 16));
+let codec: Awaited<ReturnType<typeof loadRawStreamCodec>>;
+beforeAll(async () => {
+  codec = await loadRawStreamCodec();
+});
+const parse = async (file: Uint8Array) => codec.parse(file);
 /** A stream of every valid vector, 5 ms apart. */
 const vectorStream = () =>
-  encodeRawStream(vectors.valid.map((v, i) => ({ timeUs: i * 5000, link: LINK_GATEWAY, bytes: hexBytes(v.hex) })));
+  codec.encode(vectors.valid.map((v, i) => ({ timeUs: i * 5000, link: LINK_GATEWAY, bytes: hexBytes(v.hex) })));
 
 function serve(files: Record<string, Uint8Array | string>) {
   vi.stubGlobal('fetch', async (url: string | URL) => {
@@ -25,7 +31,7 @@ function serve(files: Record<string, Uint8Array | string>) {
 
 /** Plays `url` until `count` notifications arrived (at most 5 s: a loaded machine is slow). */
 async function play(url: string, count: number) {
-  const t = new DemoTransport(url);
+  const t = new DemoTransport(url, parse);
   const got: Notification[] = [];
   const links: LinkEvent[] = [];
   t.onNotification((n) => got.push(n));
@@ -70,8 +76,8 @@ describe('DemoTransport', () => {
 
   it('fails with a reason on a missing or foreign file', async () => {
     serve({ '/demo/text.uipraw': 'hello' });
-    await expect(new DemoTransport('http://app.test/demo/nope.uipraw').connect()).rejects.toThrow(/HTTP 404/);
-    const t = new DemoTransport('http://app.test/demo/text.uipraw');
+    await expect(new DemoTransport('http://app.test/demo/nope.uipraw', parse).connect()).rejects.toThrow(/HTTP 404/);
+    const t = new DemoTransport('http://app.test/demo/text.uipraw', parse);
     const states: string[] = [];
     t.onLink((e) => states.push(e.state));
     await expect(t.connect()).rejects.toThrow(/not a raw stream/);

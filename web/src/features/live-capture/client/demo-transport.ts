@@ -2,7 +2,7 @@
 // from this origin and replayed in real time, looping. Works without Web Bluetooth.
 import type { LinkEvent, Notification, Transport } from '../shared/transport';
 import { abortError } from '../shared/transport';
-import { isRawStream } from '../shared/raw-stream';
+import { looksLikeRawStream, type RawRecord } from '../shared/raw-stream';
 import { ReplayTransport } from './replay-transport';
 import { Emitter } from '../../../commons/emitter';
 
@@ -31,16 +31,22 @@ export async function maybeGunzip(bytes: Uint8Array): Promise<Uint8Array> {
   return new Uint8Array(await new Response(stream).arrayBuffer());
 }
 
+/** Reads a raw stream file (the worker bridge's `parseRawStream`, unpacked). */
+export type RawStreamParser = (file: Uint8Array, signal?: AbortSignal) => Promise<RawRecord[]>;
+
 export class DemoTransport implements Transport {
   readonly kind = 'demo' as const;
   readonly #url: string;
+  readonly #parse: RawStreamParser;
   readonly #notifications = new Emitter<Notification>();
   readonly #linkEvents = new Emitter<LinkEvent>();
   #replay: ReplayTransport | undefined;
 
-  /** `url`: a raw stream (optionally gzip), usually `demo/<file>` on this origin. */
-  constructor(url: string | URL) {
+  /** `url`: a raw stream (optionally gzip), usually `demo/<file>` on this origin;
+   * `parse`: the raw-stream reader (the wasm core's, through the worker bridge). */
+  constructor(url: string | URL, parse: RawStreamParser) {
     this.#url = String(url);
+    this.#parse = parse;
   }
 
   onNotification(listener: (n: Notification) => void) {
@@ -58,9 +64,10 @@ export class DemoTransport implements Transport {
       const res = await fetch(this.#url, { signal });
       if (!res.ok) throw new Error(`demo stream ${this.#url}: HTTP ${res.status}`);
       const bytes = await maybeGunzip(new Uint8Array(await res.arrayBuffer()));
-      if (!isRawStream(bytes)) throw new Error(`demo stream ${this.#url}: not a raw stream`);
+      if (!looksLikeRawStream(bytes)) throw new Error(`demo stream ${this.#url}: not a raw stream`);
+      const records = await this.#parse(bytes, signal);
       if (signal?.aborted) throw abortError(signal);
-      const replay = new ReplayTransport(bytes, { loop: true, label: 'demo' });
+      const replay = new ReplayTransport(records, { loop: true, label: 'demo' });
       replay.onNotification((n) => this.#notifications.emit(n));
       replay.onLink((e) => this.#linkEvents.emit(e));
       this.#replay = replay;

@@ -4,7 +4,7 @@
 import { Emitter } from '../../../commons/emitter';
 import { NODE_NAMES } from '../../../shared/protocol';
 import { hostNow } from '../../../shared/clock';
-import { LINK_GATEWAY, parseRawStream, type RawRecord } from '../shared/raw-stream';
+import { LINK_GATEWAY, type RawRecord } from '../shared/raw-stream';
 import { abortError, type LinkEvent, type Notification, type Transport } from '../shared/transport';
 
 export interface ReplayOptions {
@@ -37,9 +37,10 @@ export class ReplayTransport implements Transport {
   /** Recording length plus one typical record interval, ms (a loop's period at speed 1). */
   readonly #periodMs: number;
 
-  /** `stream`: a raw-stream file, or records already parsed. */
-  constructor(stream: Uint8Array | RawRecord[], opts: ReplayOptions = {}) {
-    this.#records = stream instanceof Uint8Array ? parseRawStream(stream) : stream;
+  /** `records`: a raw stream's notifications, parsed (by the worker bridge's
+   * `parseRawStream`: the page has no reader of its own). */
+  constructor(records: RawRecord[], opts: ReplayOptions = {}) {
+    this.#records = records;
     if (this.#records.length === 0) throw new Error('replay: the stream has no notifications');
     this.kind = opts.label ?? 'replay';
     this.#speed = opts.speed ?? 1;

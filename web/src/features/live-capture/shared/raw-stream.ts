@@ -1,19 +1,16 @@
-// The raw packet stream: BLE notifications exactly as received, with host times. The
-// format is specified in docs/recording-format.md ("raw stream"); this file is its one
-// reader and writer in the app. Pure: no DOM, usable in the page and in workers.
+// The raw packet stream: BLE notifications exactly as received, with host times
+// (docs/recording-format.md, "raw stream"). The container itself has one implementation,
+// the Rust `uip_proto::raw_stream`, reached through the wasm core in the pipeline worker
+// (`live-capture/worker/raw-stream-codec.ts`; the page asks the worker bridge's
+// `parseRawStream` / `encodeRawStream`). This file holds only the shapes that cross the
+// bridge and conversions between them. Pure: no DOM, no wasm.
 
-/** File magic: ASCII "UIPRAW". */
-const MAGIC = [0x55, 0x49, 0x50, 0x52, 0x41, 0x57] as const;
-/** Format version this code reads and writes. */
-export const RAW_STREAM_VERSION = 1;
-/** Header bytes: magic (6), version (1), flags (1). */
-const HEADER_BYTES = 8;
-/** Record header bytes: dt_us u32, link u8, length u16. */
-const RECORD_HEADER_BYTES = 7;
 /** Largest notification: one BLE attribute value. */
 export const MAX_NOTIFICATION_BYTES = 512;
 /** `link` of a notification that came over a gateway link or from an unknown link. */
 export const LINK_GATEWAY = 255;
+/** Format version the wasm core reads and writes (`uip_proto::raw_stream::VERSION`). */
+export const RAW_STREAM_VERSION = 1;
 
 /** One notification of a raw stream. */
 export interface RawRecord {
@@ -25,98 +22,74 @@ export interface RawRecord {
   bytes: Uint8Array;
 }
 
-/** A malformed raw stream; `offset` is the byte where reading stopped. */
-export class RawStreamError extends Error {
-  constructor(
-    message: string,
-    readonly offset: number,
-  ) {
-    super(`raw stream: ${message} (at byte ${offset})`);
-    this.name = 'RawStreamError';
-  }
+/** Many records as four parallel arrays: what the wasm core reads and writes, and what
+ * crosses the worker boundary (buffers transferred, no per-record objects). */
+export interface PackedRawRecords {
+  /** Every notification's bytes, concatenated. */
+  bytes: Uint8Array;
+  /** Byte length of each notification. */
+  lengths: Uint32Array;
+  /** Arrival time of each, µs after the start of the recording. */
+  timesUs: Float64Array;
+  /** Link of each (node id, or `LINK_GATEWAY`). */
+  links: Uint8Array;
 }
 
-/** Whether `bytes` starts with the raw-stream magic. */
-export function isRawStream(bytes: Uint8Array): boolean {
-  return bytes.length >= HEADER_BYTES && MAGIC.every((m, i) => bytes[i] === m);
+/** Whether `bytes` starts with the raw-stream magic, ASCII "UIPRAW" (a sniff for
+ * choosing a reader; reading itself is the core's). */
+export function looksLikeRawStream(bytes: Uint8Array): boolean {
+  return bytes.length >= 8 && [0x55, 0x49, 0x50, 0x52, 0x41, 0x57].every((m, i) => bytes[i] === m);
 }
 
-/**
- * Reads every record. Throws `RawStreamError` on a bad header, an unknown version or a
- * record cut short (a truncated last record is an error, not silently dropped: a
- * recording cut by a crash is recovered with `parseRawStream(bytes, {allowTruncated})`).
- * Records of length 0 are reserved for future non-notification records and skipped.
- */
-export function parseRawStream(bytes: Uint8Array, opts: { allowTruncated?: boolean } = {}): RawRecord[] {
-  if (!isRawStream(bytes)) throw new RawStreamError('not a raw stream (bad magic)', 0);
-  const version = bytes[6];
-  if (version !== RAW_STREAM_VERSION) throw new RawStreamError(`unsupported version ${version}`, 6);
-  const view = new DataView(bytes.buffer, bytes.byteOffset, bytes.byteLength);
-  const records: RawRecord[] = [];
-  let offset = HEADER_BYTES;
-  let timeUs = 0;
-  while (offset < bytes.length) {
-    if (offset + RECORD_HEADER_BYTES > bytes.length) {
-      if (opts.allowTruncated) break;
-      throw new RawStreamError('record header cut short', offset);
-    }
-    const dtUs = view.getUint32(offset, true);
-    const link = view.getUint8(offset + 4);
-    const length = view.getUint16(offset + 5, true);
-    const start = offset + RECORD_HEADER_BYTES;
-    if (length > MAX_NOTIFICATION_BYTES) throw new RawStreamError(`record of ${length} bytes`, offset);
-    if (start + length > bytes.length) {
-      if (opts.allowTruncated) break;
-      throw new RawStreamError('record cut short', offset);
-    }
-    timeUs += dtUs;
-    if (length > 0) records.push({ timeUs, link, bytes: bytes.slice(start, start + length) });
-    offset = start + length;
-  }
-  return records;
+export function packRecords(records: readonly RawRecord[]): PackedRawRecords {
+  const total = records.reduce((n, r) => n + r.bytes.length, 0);
+  const out: PackedRawRecords = {
+    bytes: new Uint8Array(total),
+    lengths: new Uint32Array(records.length),
+    timesUs: new Float64Array(records.length),
+    links: new Uint8Array(records.length),
+  };
+  let o = 0;
+  records.forEach((r, i) => {
+    out.bytes.set(r.bytes, o);
+    o += r.bytes.length;
+    out.lengths[i] = r.bytes.length;
+    out.timesUs[i] = r.timeUs;
+    out.links[i] = r.link;
+  });
+  return out;
 }
 
-/** Writes records (sorted by time) as a raw stream. */
-export function encodeRawStream(records: readonly RawRecord[]): Uint8Array {
-  const writer = new RawStreamWriter();
-  for (const r of records) writer.append(r);
-  return writer.finish();
+/** Records of a packed set (each `bytes` a view into `packed.bytes`, not a copy). */
+export function unpackRecords(packed: PackedRawRecords): RawRecord[] {
+  const out: RawRecord[] = new Array(packed.lengths.length);
+  let o = 0;
+  for (let i = 0; i < packed.lengths.length; i++) {
+    const n = packed.lengths[i]!;
+    out[i] = { timeUs: packed.timesUs[i]!, link: packed.links[i]!, bytes: packed.bytes.subarray(o, o + n) };
+    o += n;
+  }
+  return out;
 }
 
-/** Appends records one at a time (a live recording); `finish` returns the file. */
-export class RawStreamWriter {
-  #chunks: Uint8Array[] = [Uint8Array.from([...MAGIC, RAW_STREAM_VERSION, 0])];
-  #size = HEADER_BYTES;
-  #lastUs = 0;
-
-  /** Adds one notification. Throws on a time earlier than the previous record's. */
-  append(record: RawRecord): void {
-    const dt = Math.round(record.timeUs - this.#lastUs);
-    if (dt < 0) throw new RangeError('raw stream: records must be in time order');
-    if (dt > 0xffffffff) throw new RangeError('raw stream: gap over 71 minutes between records');
-    if (record.bytes.length === 0 || record.bytes.length > MAX_NOTIFICATION_BYTES) {
-      throw new RangeError(`raw stream: notification of ${record.bytes.length} bytes`);
-    }
-    const chunk = new Uint8Array(RECORD_HEADER_BYTES + record.bytes.length);
-    const view = new DataView(chunk.buffer);
-    view.setUint32(0, dt, true);
-    view.setUint8(4, record.link);
-    view.setUint16(5, record.bytes.length, true);
-    chunk.set(record.bytes, RECORD_HEADER_BYTES);
-    this.#chunks.push(chunk);
-    this.#size += chunk.length;
-    this.#lastUs += dt;
+/** Concatenates packed sets (chunks of one recording, in order). */
+export function concatPacked(parts: readonly PackedRawRecords[]): PackedRawRecords {
+  const sum = (f: (p: PackedRawRecords) => number) => parts.reduce((n, p) => n + f(p), 0);
+  const out: PackedRawRecords = {
+    bytes: new Uint8Array(sum((p) => p.bytes.length)),
+    lengths: new Uint32Array(sum((p) => p.lengths.length)),
+    timesUs: new Float64Array(sum((p) => p.lengths.length)),
+    links: new Uint8Array(sum((p) => p.lengths.length)),
+  };
+  let ob = 0;
+  let on = 0;
+  for (const p of parts) {
+    out.bytes.set(p.bytes, ob);
+    out.lengths.set(p.lengths, on);
+    out.timesUs.set(p.timesUs, on);
+    out.links.set(p.links, on);
+    ob += p.bytes.length;
+    on += p.lengths.length;
   }
-
-  /** Size of the file so far, bytes. */
-  get size(): number {
-    return this.#size;
-  }
-
-  finish(): Uint8Array {
-    const out = new Uint8Array(this.#size);
-    let o = 0;
-    for (const c of this.#chunks) (out.set(c, o), (o += c.length));
-    return out;
-  }
+  return out;
 }
