@@ -12,6 +12,10 @@ import { SourcePanel } from '../features/live-capture/client/source-panel';
 import { WebBluetoothTransport } from '../features/live-capture/client/web-bluetooth-transport';
 import { unpackRecords } from '../features/live-capture/shared/raw-stream';
 import type { Transport } from '../features/live-capture/shared/transport';
+import { Library } from '../features/recordings/client/library';
+import { Recorder } from '../features/recordings/client/recorder';
+import { RecordingStore } from '../features/recordings/client/recording-store';
+import { RecordingsPanel } from '../features/recordings/client/recordings-panel';
 import { StatusPanel } from '../features/status/client/status-panel';
 import { ViewerPanel } from '../features/viewer/client/viewer-panel';
 
@@ -25,6 +29,20 @@ export function startApp(root: HTMLElement): void {
   const status = new StatusPanel();
   const calibration = new CalibrationPanel();
   const viewer = new ViewerPanel();
+  const library = new Library(new RecordingStore(), bridge);
+  const recorder = new Recorder(library.store);
+  let reprocessBridge: PipelineBridge | undefined;
+  const recordings = new RecordingsPanel({
+    session,
+    recorder,
+    library,
+    // Its own worker: re-processing must not reset the live session's core.
+    reprocessBridge: () => (reprocessBridge ??= new PipelineBridge()),
+    avatarUrl: new URL('avatar/body.glb', baseUrl).href,
+    showFrames: (e) => status.plot.push(e),
+  });
+  // The scripting handle (browser console, tests): the library and the recorder.
+  (globalThis as { uip?: unknown }).uip = { library, recorder, session, refresh: () => recordings.refresh() };
   const coreLine = h('p', { class: 'core-state', 'data-testid': 'core-state' }, '');
 
   /** Starts `make()`'s transport in place of whatever runs. */
@@ -38,9 +56,11 @@ export function startApp(root: HTMLElement): void {
       coreLine.dataset.core = opened.coreKind;
       source.setActive(transport.kind);
       calibration.setSession(session);
+      recordings.setSourceRunning(true);
     } catch (e) {
       source.setActive(undefined);
       calibration.setSession(undefined);
+      recordings.setSourceRunning(false);
       if (!session.opened) setText(coreLine, '');
       source.showError(e instanceof Error ? e.message : String(e));
     }
@@ -67,10 +87,12 @@ export function startApp(root: HTMLElement): void {
       void session.stop().then(() => {
         source.setActive(undefined);
         calibration.setSession(undefined);
+        recordings.setSourceRunning(false);
       }),
   });
 
   session.failures.on((e) => {
+    recordings.setSourceRunning(false);
     source.setActive(undefined);
     calibration.setSession(undefined);
     source.showError(e.message);
@@ -83,11 +105,15 @@ export function startApp(root: HTMLElement): void {
     h(
       'main',
       { class: 'app-main' },
-      h('div', { class: 'col col-controls' }, source.el, status.links.el, calibration.el, viewer.el),
+      h('div', { class: 'col col-controls' }, source.el, recordings.el, status.links.el, calibration.el, viewer.el),
       h('div', { class: 'col col-status' }, status.el, status.plot.el),
     ),
     h('footer', { class: 'app-footer' }, coreLine),
   );
   status.plot.mount();
   void detectBleSupport().then((s) => source.setBleSupport(s));
+  recordings.setSourceRunning(false);
+  // ?session=<url of a .uiprec>: open it read-only (same origin, or a CORS-enabled URL).
+  const sessionParam = new URLSearchParams(location.search).get('session');
+  void recordings.init(sessionParam ? new URL(sessionParam, location.href).href : undefined);
 }

@@ -48,8 +48,20 @@ export interface FramesEvent {
   layout: FrameLayout;
 }
 
+/** A calibration step the session ran, with its answer (times on the session clock). */
+export interface CalibrationEvent {
+  step: CalibrationStep;
+  startMs: number;
+  endMs: number;
+  result: CalibrationResult;
+}
+
 export class CaptureSession {
   readonly frames = new Emitter<FramesEvent>();
+  /** Every notification as it arrives (what a recording stores), and `restarted` where a
+   * looping replay went back to its start (the core is opened afresh there). */
+  readonly received = new Emitter<Notification | 'restarted'>();
+  readonly calibrated = new Emitter<CalibrationEvent>();
   readonly stats = new Emitter<PipelineStats>();
   readonly links = new Emitter<LinkStatus[]>();
   /** The session stopped because of this error (the worker failed, or connecting failed). */
@@ -90,6 +102,11 @@ export class CaptureSession {
     return this.#transport;
   }
 
+  /** What the core is opened with. */
+  get config(): PipelineConfig {
+    return this.#config;
+  }
+
   /** What the worker answered when the session opened. */
   get opened(): OpenResult | undefined {
     return this.#opened;
@@ -114,7 +131,10 @@ export class CaptureSession {
     this.#lastStatsMs = -Infinity;
     this.#linkStatus.clear();
     this.#unsubscribe = [
-      transport.onNotification((n) => this.#pending.push(n)),
+      transport.onNotification((n) => {
+        this.#pending.push(n);
+        this.received.emit(n);
+      }),
       transport.onLink((e) => this.#onLink(e)),
     ];
     try {
@@ -152,7 +172,10 @@ export class CaptureSession {
   /** Runs a calibration step over [startMs, endMs] of the session clock. */
   calibrate(step: CalibrationStep, startMs: number, endMs: number): Promise<CalibrationResult> {
     if (!this.#transport) return Promise.reject(new Error('calibrate: no session'));
-    return this.#bridge.calibrate(this.#abort.signal, step, startMs, endMs);
+    return this.#bridge.calibrate(this.#abort.signal, step, startMs, endMs).then((result) => {
+      this.calibrated.emit({ step, startMs, endMs, result });
+      return result;
+    });
   }
 
   #onLink(e: LinkEvent) {
@@ -162,6 +185,7 @@ export class CaptureSession {
       // back, so the core starts afresh. What arrived before belongs to the old core.
       this.#beforeRestart = [...(this.#beforeRestart ?? []), ...this.#pending];
       this.#pending = [];
+      this.received.emit('restarted');
     }
     const came_back = prev?.state === 'reconnecting' && e.state === 'connected';
     this.#linkStatus.set(e.link, {

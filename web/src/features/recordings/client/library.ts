@@ -1,0 +1,104 @@
+// The session library's operations over the store and the worker bridge: load a session
+// (its chunks joined), build its `.uiprec` file, import one (checked entry by entry and
+// the raw stream parsed by the core, so a damaged file is refused whole and names what is
+// wrong), rename, delete, recover.
+import type { PipelineBridge } from '../../../client/worker-bridge';
+import { concatPacked, type PackedRawRecords } from '../../live-capture/shared/raw-stream';
+import { readRecordingFile, writeRecordingFile, type RecordingManifest } from '../shared/recording-file';
+import type { RecordingStore, SessionEntry } from './recording-store';
+
+/** A recording in memory: what replay, re-processing and exports read. */
+export interface LoadedRecording {
+  manifest: RecordingManifest | SessionEntry['manifest'];
+  raw: PackedRawRecords;
+  frames: Float32Array;
+  /** Opened from a URL or a file without storing it. */
+  readOnly?: boolean;
+}
+
+/** Records per stored chunk when importing (about 5 s of a six-node capture). */
+const IMPORT_CHUNK_RECORDS = 2000;
+
+export class Library {
+  constructor(
+    readonly store: RecordingStore,
+    readonly bridge: Pick<PipelineBridge, 'parseRawStream' | 'encodeRawStream'>,
+  ) {}
+
+  async load(id: string): Promise<LoadedRecording> {
+    const entry = await this.store.get(id);
+    if (!entry) throw new Error(`recordings: no session ${id}`);
+    const chunks = await this.store.chunks(id);
+    const raw = concatPacked(chunks.map((c) => c.raw));
+    const frames = new Float32Array(chunks.reduce((n, c) => n + c.frames.length, 0));
+    let o = 0;
+    for (const c of chunks) (frames.set(c.frames, o), (o += c.frames.length));
+    return { manifest: entry.manifest, raw, frames };
+  }
+
+  /** The `.uiprec` file of a recording. */
+  async file(rec: LoadedRecording, signal = new AbortController().signal): Promise<Uint8Array> {
+    // The bridge transfers what it encodes: hand it copies, the recording stays usable.
+    const copy: PackedRawRecords = {
+      bytes: rec.raw.bytes.slice(),
+      lengths: rec.raw.lengths.slice(),
+      timesUs: rec.raw.timesUs.slice(),
+      links: rec.raw.links.slice(),
+    };
+    const rawStream = await this.bridge.encodeRawStream(signal, copy);
+    return writeRecordingFile(rec.manifest, rawStream, rec.frames, rec.raw.lengths.length);
+  }
+
+  /** Reads a `.uiprec` file (throws `RecordingFileError` or `RawStreamError` naming the problem). */
+  async open(bytes: Uint8Array, signal = new AbortController().signal): Promise<LoadedRecording> {
+    const contents = readRecordingFile(bytes);
+    const raw = await this.bridge.parseRawStream(signal, contents.rawStream);
+    if (raw.lengths.length !== contents.manifest.raw.notifications) {
+      throw new Error(`recording file: raw.uipraw holds ${raw.lengths.length} notifications, the manifest says ${contents.manifest.raw.notifications}`);
+    }
+    return { manifest: contents.manifest, raw, frames: contents.frames };
+  }
+
+  /** Opens a file and stores it as a new session of the library (a fresh id). */
+  async import(bytes: Uint8Array, signal?: AbortSignal): Promise<SessionEntry> {
+    return this.add(await this.open(bytes, signal));
+  }
+
+  /** Stores a loaded recording as a new session. */
+  async add(rec: LoadedRecording): Promise<SessionEntry> {
+    const id = crypto.randomUUID();
+    const { raw: _raw, frames: _frames, ...rest } = rec.manifest as RecordingManifest;
+    const stride = rec.manifest.frames.layout.stride as number;
+    const entry: SessionEntry = {
+      id,
+      name: rec.manifest.name,
+      createdMs: Date.parse(rec.manifest.created_utc) || Date.now(),
+      state: 'done',
+      manifest: { ...rest, id, frames: { layout: rec.manifest.frames.layout } },
+      chunks: 0,
+      notifications: rec.raw.lengths.length,
+      frameCount: rec.frames.length / stride,
+      bytes: rec.raw.bytes.length + rec.frames.byteLength,
+      lastUs: rec.raw.timesUs.length ? rec.raw.timesUs[rec.raw.timesUs.length - 1]! : 0,
+    };
+    // Frames go with the first chunk; raw records are split so no one chunk is huge.
+    const n = rec.raw.lengths.length;
+    let byteAt = 0;
+    for (let at = 0, seq = 0; at < n || seq === 0; at += IMPORT_CHUNK_RECORDS, seq++) {
+      const end = Math.min(n, at + IMPORT_CHUNK_RECORDS);
+      const lengths = rec.raw.lengths.slice(at, end);
+      const size = lengths.reduce((s, l) => s + l, 0);
+      const raw: PackedRawRecords = {
+        bytes: rec.raw.bytes.slice(byteAt, byteAt + size),
+        lengths,
+        timesUs: rec.raw.timesUs.slice(at, end),
+        links: rec.raw.links.slice(at, end),
+      };
+      byteAt += size;
+      entry.chunks = seq + 1;
+      await this.store.append({ ...entry, state: end >= n ? 'done' : 'recording' }, { id, seq, raw, frames: seq === 0 ? rec.frames : new Float32Array(0) });
+    }
+    await this.store.put(entry);
+    return entry;
+  }
+}

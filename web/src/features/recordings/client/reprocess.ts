@@ -1,0 +1,148 @@
+// Re-processing: a recording's raw packets, with their host times, fed through a fresh
+// pipeline core (open/step, as fast as the core goes), calibrations run again where they
+// ran, and the core opened afresh at each restart of a looping source. The result sits
+// beside the recorded frames for comparison.
+import type { NotificationBatch } from '../../live-capture/shared/batch';
+import type { FrameLayout, OpenResult, PipelineConfig } from '../../live-capture/shared/pipeline-config';
+import type { CalibrationResult, CalibrationStep } from '../../calibration/shared/steps';
+import type { StepResult } from '../../live-capture/worker/pipeline';
+import { layoutRange, timeOffset } from '../../live-capture/shared/pipeline-config';
+import type { LoadedRecording } from './library';
+
+export interface ReprocessBridge {
+  open(signal: AbortSignal, config: PipelineConfig): Promise<OpenResult>;
+  step(signal: AbortSignal, batch: NotificationBatch, nowMs: number, wantStats: boolean): Promise<StepResult>;
+  calibrate(signal: AbortSignal, step: CalibrationStep, startMs: number, endMs: number): Promise<CalibrationResult>;
+}
+
+export interface ReprocessResult {
+  layout: FrameLayout;
+  frames: Float32Array;
+  frameCount: number;
+  /** Wall time it took, ms. */
+  elapsedMs: number;
+  /** Recording length over wall time. */
+  speedX: number;
+  coreKind: string;
+}
+
+/** Notifications per step: big enough that the worker crossing costs nothing. */
+const BATCH = 4000;
+
+export async function reprocess(
+  rec: LoadedRecording,
+  bridge: ReprocessBridge,
+  opts: { signal?: AbortSignal; config?: PipelineConfig; onProgress?: (fraction: number) => void } = {},
+): Promise<ReprocessResult> {
+  const signal = opts.signal ?? new AbortController().signal;
+  const config = opts.config ?? (rec.manifest.pipeline_config as unknown as PipelineConfig);
+  const t0 = performance.now();
+  let opened = await bridge.open(signal, config);
+  const out: Float32Array[] = [];
+  let total = 0;
+  const keep = (r: StepResult) => {
+    if (r.frameCount > 0) (out.push(r.frames), (total += r.frames.length));
+  };
+  const { raw } = rec;
+  const n = raw.lengths.length;
+  const offsets = new Uint32Array(n + 1);
+  for (let i = 0; i < n; i++) offsets[i + 1] = offsets[i]! + raw.lengths[i]!;
+  const restarts = [...rec.manifest.restarts_us].sort((a, b) => a - b);
+  const calibrations = [...rec.manifest.calibration].sort((a, b) => a.end_ms - b.end_ms);
+  let i = 0;
+  while (i < n) {
+    // Stop a batch at the next restart or the end of the next calibration window.
+    let end = Math.min(n, i + BATCH);
+    const nextRestart = restarts[0];
+    const nextCal = calibrations[0];
+    const limitUs = Math.min(nextRestart ?? Infinity, nextCal ? nextCal.end_ms * 1000 : Infinity);
+    if (limitUs !== Infinity) {
+      let k = i;
+      while (k < end && raw.timesUs[k]! <= limitUs) k++;
+      end = k;
+    }
+    if (end > i) {
+      const timesMs = Float64Array.from(raw.timesUs.subarray(i, end), (t) => t / 1000);
+      const batch: NotificationBatch = {
+        bytes: raw.bytes.slice(offsets[i]!, offsets[end]!),
+        lengths: raw.lengths.slice(i, end),
+        timesMs,
+      };
+      keep(await bridge.step(signal, batch, timesMs[timesMs.length - 1]!, false));
+      opts.onProgress?.(end / n);
+    }
+    i = end;
+    const atUs = i < n ? raw.timesUs[i]! : Infinity;
+    if (nextRestart !== undefined && atUs > nextRestart) {
+      restarts.shift();
+      opened = await bridge.open(signal, config);
+    } else if (nextCal && atUs > nextCal.end_ms * 1000) {
+      calibrations.shift();
+      await bridge.calibrate(signal, nextCal.step as CalibrationStep, nextCal.start_ms, nextCal.end_ms);
+    } else if (end === i && i < n && limitUs !== Infinity && raw.timesUs[i]! > limitUs) {
+      // Nothing before the limit (it fell between records): drop it and go on.
+      if (nextRestart !== undefined && nextRestart === limitUs) restarts.shift();
+      else calibrations.shift();
+    }
+  }
+  const frames = new Float32Array(total);
+  let o = 0;
+  for (const f of out) (frames.set(f, o), (o += f.length));
+  const elapsedMs = performance.now() - t0;
+  const durationMs = n ? raw.timesUs[n - 1]! / 1000 : 0;
+  return {
+    layout: opened.layout,
+    frames,
+    frameCount: total / opened.layout.stride,
+    elapsedMs,
+    speedX: durationMs / Math.max(elapsedMs, 1e-3),
+    coreKind: opened.coreKind,
+  };
+}
+
+/** Per quantity both layouts carry: how far the re-processed frames are from the
+ * recorded ones (frames paired by time on the recording clock). */
+export interface QuantityDiff {
+  name: string;
+  rms: number;
+  maxAbs: number;
+  pairs: number;
+}
+
+export function compareFrames(
+  a: { layout: FrameLayout; frames: Float32Array; offsetMs: number },
+  b: { layout: FrameLayout; frames: Float32Array; offsetMs: number },
+): QuantityDiff[] {
+  const timesOf = (x: typeof a) => {
+    const n = Math.floor(x.frames.length / x.layout.stride);
+    const o = timeOffset(x.layout);
+    return Float64Array.from({ length: n }, (_, i) => x.frames[i * x.layout.stride + o]! * 1000 - x.offsetMs);
+  };
+  const ta = timesOf(a);
+  const tb = timesOf(b);
+  // Pair each frame of a with the frame of b nearest in time (both sorted), within 5 ms.
+  const pairs: [number, number][] = [];
+  let j = 0;
+  for (let i = 0; i < ta.length; i++) {
+    while (j + 1 < tb.length && Math.abs(tb[j + 1]! - ta[i]!) <= Math.abs(tb[j]! - ta[i]!)) j++;
+    if (tb.length && Math.abs(tb[j]! - ta[i]!) <= 5) pairs.push([i, j]);
+  }
+  const names = Object.keys(a.layout).filter((k) => k !== 'time_s' && layoutRange(a.layout, k) && layoutRange(b.layout, k)?.[1] === layoutRange(a.layout, k)![1]);
+  return names.map((name) => {
+    const [oa, len] = layoutRange(a.layout, name)!;
+    const [ob] = layoutRange(b.layout, name)!;
+    let sum = 0;
+    let count = 0;
+    let maxAbs = 0;
+    for (const [i, k] of pairs) {
+      for (let c = 0; c < len; c++) {
+        const d = a.frames[i * a.layout.stride + oa + c]! - b.frames[k * b.layout.stride + ob + c]!;
+        if (Number.isNaN(d)) continue;
+        sum += d * d;
+        count++;
+        maxAbs = Math.max(maxAbs, Math.abs(d));
+      }
+    }
+    return { name, rms: count ? Math.sqrt(sum / count) : NaN, maxAbs, pairs: pairs.length };
+  });
+}
