@@ -6,3 +6,11 @@ import { startApp } from './app/app';
 const root = document.getElementById('app');
 if (!root) throw new Error('index.html has no #app element');
 startApp(root);
+
+// Offline use (docs/web.md): the service worker precaches the whole build. Only in a
+// build: the dev server's modules are not a fixed list.
+if (import.meta.env.PROD && 'serviceWorker' in navigator) {
+  void navigator.serviceWorker.register(new URL('sw.js', new URL(import.meta.env.BASE_URL, location.href))).catch((e: unknown) => {
+    console.warn('service worker not registered:', e);
+  });
+}

@@ -19,6 +19,7 @@ const TYPES = {
   '.png': 'image/png',
   '.glb': 'model/gltf-binary',
   '.onnx': 'application/octet-stream',
+  '.webmanifest': 'application/manifest+json',
 };
 
 /** Starts the server; resolves to {url, close()}. Every request is logged in `requests`. */
@@ -47,6 +48,7 @@ export async function serveDist() {
   return {
     url,
     requests,
-    close: () => new Promise((resolve) => server.close(resolve)),
+    // Drops keep-alive connections too: a test that cuts the network means it.
+    close: () => new Promise((resolve) => (server.close(resolve), server.closeAllConnections())),
   };
 }
