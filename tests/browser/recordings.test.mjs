@@ -278,3 +278,50 @@ function zipEntries(zip) {
   }
   return { entries };
 }
+
+test('a demo recording re-processes through a fresh core and is compared with what was recorded', async () => {
+  const { context, page } = await appPage(browser, server.url);
+  const errors = watchErrors(page);
+  await page.click('#source-demo');
+  await until(page, () => document.querySelector('[data-testid=source-state]')?.dataset.kind === 'demo', null, { what: 'demo running' });
+  await page.click('#rec-start');
+  // Longer than one loop of the 6.8 s demo: re-processing restarts the core where the capture did.
+  await until(page, () => Number(document.querySelector('[data-testid=rec-status]')?.dataset.duration) >= 9, null, { timeout: 30_000, what: '9 s recorded' });
+  await page.click('#rec-stop');
+  const row = page.locator('[data-testid=rec-list] li[data-id]').first();
+  await row.waitFor();
+  await row.locator('button.rec-reprocess').click();
+  await until(page, () => document.querySelector('[data-testid=rec-compare]')?.dataset.state === 'done', null, { timeout: 30_000, what: 're-processed' });
+  const compare = await page.$eval('[data-testid=rec-compare]', (e) => ({
+    frames: Number(e.dataset.frames),
+    speed: Number(e.dataset.speed),
+    text: e.textContent,
+    rows: Object.fromEntries([...e.querySelectorAll('tr[data-quantity]')].map((r) => [r.dataset.quantity, Number(r.children[3].textContent)])),
+  }));
+  const recorded = await page.evaluate(async (id) => {
+    const rec = await globalThis.uip.library.load(id);
+    return rec.frames.length / rec.manifest.frames.layout.stride;
+  }, await row.getAttribute('data-id'));
+  assert.ok(Math.abs(compare.frames - recorded) <= 0.05 * recorded + 10, `re-processed ${compare.frames} frames, recorded ${recorded}`);
+  assert.ok(compare.speed > 5, `re-processing ran at ${compare.speed}× real time`);
+  for (const q of ['quat_world_xyzw', 'acc_world_mps2', 'raw_distance_m', 'distance_m']) assert.ok(q in compare.rows, `${q} compared`);
+  // Same packets, same core, but not the same state: the live core had been running
+  // before the recording started (its node-clock mapping settled), the fresh one starts
+  // from the first recorded packet, so frame times differ by a few tens of ms at first.
+  assert.ok(compare.rows.raw_distance_m < 0.25, `raw distances RMS Δ ${compare.rows.raw_distance_m} m`);
+  // Re-processing itself is deterministic: twice through fresh cores, the same frames.
+  const twice = await page.evaluate(async (id) => {
+    const rec = await globalThis.uip.library.load(id);
+    const [a, b] = [await globalThis.uip.reprocess(rec), await globalThis.uip.reprocess(rec)];
+    return a.frames.length === b.frames.length && a.frames.every((v, i) => Object.is(v, b.frames[i]));
+  }, await row.getAttribute('data-id'));
+  assert.ok(twice, 're-processing twice gives identical frames');
+  if (process.env.UIP_WRITE_SCREENSHOTS === '1') {
+    // README's screenshot: the library with a recording replaying and its re-processing.
+    await row.locator('button.rec-replay').click();
+    await page.waitForTimeout(1500);
+    await page.screenshot({ path: fileURLToPath(new URL('../../docs/images/recordings.png', import.meta.url)), fullPage: true });
+  }
+  assert.deepEqual(errors, []);
+  await context.close();
+});

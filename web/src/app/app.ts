@@ -12,7 +12,8 @@ import { SourcePanel } from '../features/live-capture/client/source-panel';
 import { WebBluetoothTransport } from '../features/live-capture/client/web-bluetooth-transport';
 import { unpackRecords } from '../features/live-capture/shared/raw-stream';
 import type { Transport } from '../features/live-capture/shared/transport';
-import { Library } from '../features/recordings/client/library';
+import { Library, type LoadedRecording } from '../features/recordings/client/library';
+import { reprocess } from '../features/recordings/client/reprocess';
 import { Recorder } from '../features/recordings/client/recorder';
 import { RecordingStore } from '../features/recordings/client/recording-store';
 import { RecordingsPanel } from '../features/recordings/client/recordings-panel';
@@ -42,7 +43,21 @@ export function startApp(root: HTMLElement): void {
     showFrames: (e) => status.plot.push(e),
   });
   // The scripting handle (browser console, tests): the library and the recorder.
-  (globalThis as { uip?: unknown }).uip = { library, recorder, session, refresh: () => recordings.refresh() };
+  (globalThis as { uip?: unknown }).uip = {
+    library,
+    recorder,
+    session,
+    refresh: () => recordings.refresh(),
+    /** Re-processes a loaded recording in a fresh worker of its own (then stopped). */
+    reprocess: async (rec: LoadedRecording) => {
+      const fresh = new PipelineBridge();
+      try {
+        return await reprocess(rec, fresh);
+      } finally {
+        fresh.terminate();
+      }
+    },
+  };
   const coreLine = h('p', { class: 'core-state', 'data-testid': 'core-state' }, '');
 
   /** Starts `make()`'s transport in place of whatever runs. */

@@ -162,9 +162,8 @@ export const en = {
   'rec-reprocessing-progress': 'Re-processing… {percent} %',
   'rec-reprocessed': 'Re-processed with the current core ({core}): {frames} frames (recorded: {recorded}), {speed}× real time.',
   'rec-compare-quantity': 'quantity',
-  'rec-compare-recorded': 'recorded with',
-  'rec-compare-now': 'compared with',
-  'rec-compare-current': 'current core',
+  'rec-compare-recorded': 'recorded (v{version}), mean',
+  'rec-compare-now': 're-processed, mean',
 } as const;
 
 export type MessageKey = keyof typeof en;

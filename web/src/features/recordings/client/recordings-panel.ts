@@ -357,12 +357,32 @@ export class RecordingsPanel {
       h(
         'table',
         { class: 'rec-compare-table' },
-        h('thead', {}, h('tr', {}, h('th', {}, t('rec-compare-quantity')), h('th', {}, t('rec-compare-recorded')), h('th', {}, t('rec-compare-now')), h('th', {}, 'RMS Δ'), h('th', {}, 'max |Δ|'))),
+        h(
+          'thead',
+          {},
+          h(
+            'tr',
+            {},
+            h('th', {}, t('rec-compare-quantity')),
+            h('th', {}, t('rec-compare-recorded', { version: rec.manifest.app.version })),
+            h('th', {}, t('rec-compare-now')),
+            h('th', {}, 'RMS Δ'),
+            h('th', {}, 'max |Δ|'),
+          ),
+        ),
         h(
           'tbody',
           {},
           ...diffs.map((d) =>
-            h('tr', { 'data-quantity': d.name }, h('td', {}, d.name), h('td', {}, 'v' + rec.manifest.app.version), h('td', {}, t('rec-compare-current')), h('td', {}, d.rms.toPrecision(3)), h('td', {}, d.maxAbs.toPrecision(3))),
+            h(
+              'tr',
+              { 'data-quantity': d.name },
+              h('td', {}, d.name),
+              h('td', {}, d.meanA.toPrecision(3)),
+              h('td', {}, d.meanB.toPrecision(3)),
+              h('td', {}, d.rms.toPrecision(3)),
+              h('td', {}, d.maxAbs.toPrecision(3)),
+            ),
           ),
         ),
       ),

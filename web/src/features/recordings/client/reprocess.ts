@@ -104,6 +104,9 @@ export async function reprocess(
  * recorded ones (frames paired by time on the recording clock). */
 export interface QuantityDiff {
   name: string;
+  /** Mean of the recorded values and of the re-processed ones (finite values only). */
+  meanA: number;
+  meanB: number;
   rms: number;
   maxAbs: number;
   pairs: number;
@@ -134,15 +137,22 @@ export function compareFrames(
     let sum = 0;
     let count = 0;
     let maxAbs = 0;
+    let sumA = 0;
+    let sumB = 0;
     for (const [i, k] of pairs) {
       for (let c = 0; c < len; c++) {
-        const d = a.frames[i * a.layout.stride + oa + c]! - b.frames[k * b.layout.stride + ob + c]!;
-        if (Number.isNaN(d)) continue;
+        const va = a.frames[i * a.layout.stride + oa + c]!;
+        const vb = b.frames[k * b.layout.stride + ob + c]!;
+        // NaN (not measured) and infinities (no estimate yet) are not differences.
+        if (!Number.isFinite(va) || !Number.isFinite(vb)) continue;
+        const d = va - vb;
         sum += d * d;
+        sumA += va;
+        sumB += vb;
         count++;
         maxAbs = Math.max(maxAbs, Math.abs(d));
       }
     }
-    return { name, rms: count ? Math.sqrt(sum / count) : NaN, maxAbs, pairs: pairs.length };
+    return { name, meanA: sumA / count, meanB: sumB / count, rms: count ? Math.sqrt(sum / count) : NaN, maxAbs, pairs: pairs.length };
   });
 }
