@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # `npm run bench`: fusion throughput native vs wasm in one run, figures for
-# docs/results/performance.md. Browser figures come from the browser bench
-# (tests/browser/bench.mjs) once the app's pipeline runs there.
+# docs/results/performance.md. BENCH_BROWSER=1 adds the recordings bench in headless
+# Chromium (tests/bench/recordings-browser.mjs: open and re-process a 10-minute recording).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
@@ -16,3 +16,7 @@ node -e '
 const n = JSON.parse(process.argv[1]), w = JSON.parse(process.argv[2]);
 console.log(`fusion: native ${n.frames_per_s.toFixed(0)} frames/s, wasm ${w.frames_per_s.toFixed(0)} frames/s, wasm/native = ${(w.frames_per_s / n.frames_per_s).toFixed(2)}`);
 ' "$native" "$wasm"
+if [ "${BENCH_BROWSER:-0}" = 1 ]; then
+  npx vite build --logLevel warn
+  node tests/bench/recordings-browser.mjs "${BENCH_RECORDING_MINUTES:-10}"
+fi
