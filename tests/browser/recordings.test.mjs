@@ -325,3 +325,49 @@ test('a demo recording re-processes through a fresh core and is compared with wh
   assert.deepEqual(errors, []);
   await context.close();
 });
+
+test('storage running low is warned about while recording; drag and drop imports; share falls back to a download', async () => {
+  const { context, page } = await appPage(browser, server.url);
+  const errors = watchErrors(page);
+  // The browser's real estimate of what is left, against a threshold just above it (a
+  // test profile has gigabytes free, and Chromium's quota override does not reach
+  // navigator.storage.estimate): the recorder must warn within one check.
+  const left = await page.evaluate(async () => {
+    const e = await navigator.storage.estimate();
+    return e.quota - e.usage;
+  });
+  await page.evaluate((bytes) => globalThis.uip.recorder.configure({ warnBelowBytes: bytes, quotaEveryMs: 1000 }), left + 50e6);
+  await page.click('#source-demo');
+  await until(page, () => document.querySelector('[data-testid=source-state]')?.dataset.kind === 'demo', null, { what: 'demo running' });
+  await page.click('#rec-start');
+  const warning = page.getByTestId('rec-warning');
+  await warning.waitFor({ state: 'visible', timeout: 15_000 });
+  assert.match(await warning.textContent(), /storage is running out: about \d+ min of recording left \(\d+ MB\)/);
+  await page.click('#rec-stop');
+  await page.locator('[data-testid=rec-list] li[data-id]').first().waitFor();
+
+  // Share: headless Chromium on Linux cannot share files, so the .uiprec downloads.
+  const row = page.locator('[data-testid=rec-list] li[data-id]').first();
+  const shared = await downloadOf(page, () => row.locator('button.rec-share').click());
+  assert.match(shared.name, /\.uiprec$/);
+
+  // Drag and drop of that file onto the panel imports it as a second session.
+  await page.evaluate((bytes) => {
+    const data = new DataTransfer();
+    data.items.add(new File([new Uint8Array(bytes)], 'dropped.uiprec', { type: 'application/zip' }));
+    const panel = document.querySelector('[data-testid=recordings]');
+    panel.dispatchEvent(new DragEvent('dragover', { dataTransfer: data, bubbles: true, cancelable: true }));
+    panel.dispatchEvent(new DragEvent('drop', { dataTransfer: data, bubbles: true, cancelable: true }));
+  }, [...shared.bytes]);
+  await until(page, () => document.querySelectorAll('[data-testid=rec-list] li[data-id]').length === 2, null, { what: 'dropped file imported' });
+
+  // Rename and delete.
+  page.once('dialog', (d) => d.accept('outdoor walk'));
+  await row.locator('button.rec-rename').click();
+  await until(page, () => [...document.querySelectorAll('[data-testid=rec-name]')].some((e) => e.textContent === 'outdoor walk'), null, { what: 'renamed' });
+  page.once('dialog', (d) => d.accept());
+  await page.locator('li[data-id]', { hasText: 'outdoor walk' }).locator('button.rec-delete').click();
+  await until(page, () => document.querySelectorAll('[data-testid=rec-list] li[data-id]').length === 1, null, { what: 'deleted' });
+  assert.deepEqual(errors, []);
+  await context.close();
+});

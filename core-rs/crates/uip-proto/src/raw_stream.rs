@@ -120,5 +120,10 @@ mod tests {
         assert_eq!(parse(cut, true).unwrap(), recs[..1]);
         assert!(encode(&[RawRecord { time_us: 0, link: 0, bytes: std::vec![] }]).is_err());
         assert!(parse(b"UIPRAW\x02\x00", false).is_err());
+        // A corrupt length at the end is an error even when a cut tail is allowed.
+        let mut bad = file.clone();
+        bad[8 + 6] = 0xff;
+        let e = parse(&bad, true).unwrap_err();
+        assert!(e.0.contains("exceeds 512"), "{e}");
     }
 }

@@ -61,7 +61,7 @@ export class Recorder {
   readonly stopped = new Emitter<SessionEntry>();
 
   readonly #store: RecordingStore;
-  readonly #opts: Required<RecorderOptions>;
+  #opts: Required<RecorderOptions>;
   #active: ActiveRecording | undefined;
 
   constructor(store: RecordingStore, opts: RecorderOptions = {}) {
@@ -227,9 +227,14 @@ export class Recorder {
     }
   }
 
-  /** For tests and the quota warning: the warn thresholds in use. */
+  /** The thresholds and periods in use. */
   get options(): Readonly<Required<RecorderOptions>> {
     return this.#opts;
+  }
+
+  /** Changes thresholds or periods; periods apply from the next recording. */
+  configure(opts: RecorderOptions): void {
+    Object.assign(this.#opts, opts);
   }
 }
 
