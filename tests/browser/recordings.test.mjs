@@ -191,6 +191,10 @@ test('exports re-import: BVH and GLB through three.js loaders, the native file b
   assert.equal(same.worst, 0);
   assert.equal(same.raw[0], same.raw[1]);
   assert.equal(same.name, 'cmu walk with pose');
+  // "Open recording…" of the source panel replays a .uiprec's raw packets live.
+  await page.setInputFiles('.source input[type=file]', { name: native.name, mimeType: 'application/zip', buffer: Buffer.from(native.bytes) });
+  await until(page, () => document.querySelector('[data-testid=source-state]')?.dataset.kind === 'replay', null, { what: 'replaying the .uiprec' });
+  await until(page, () => Number(document.querySelector('tr[data-node=head] [data-col=packets]')?.dataset.value) > 20, null, { what: 'replayed packets' });
   assert.deepEqual(errors, []);
   await context.close();
 });

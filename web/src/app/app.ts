@@ -97,7 +97,12 @@ export function startApp(root: HTMLElement): void {
         return new DemoTransport(new URL(`demo/${first.file}`, baseUrl), parseRawStream);
       }),
     replay: (file) =>
-      void run(async () => new ReplayTransport(await parseRawStream(await maybeGunzip(new Uint8Array(await file.arrayBuffer()))))),
+      void run(async () => {
+        const bytes = await maybeGunzip(new Uint8Array(await file.arrayBuffer()));
+        // A .uiprec (a zip) replays its raw packets; anything else is read as a raw stream.
+        if (bytes[0] === 0x50 && bytes[1] === 0x4b) return new ReplayTransport(unpackRecords((await library.open(bytes)).raw));
+        return new ReplayTransport(await parseRawStream(bytes));
+      }),
     stop: () =>
       void session.stop().then(() => {
         source.setActive(undefined);

@@ -40,7 +40,7 @@ export class SourcePanel {
     this.#stop.disabled = true;
     this.#file = h('input', {
       type: 'file',
-      accept: '.uipraw,.gz,application/octet-stream',
+      accept: '.uipraw,.gz,.uiprec,application/octet-stream,application/zip',
       hidden: true,
       onchange: () => {
         const f = this.#file.files?.[0];
