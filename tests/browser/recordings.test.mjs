@@ -44,7 +44,7 @@ const unit = (q) => {
   return q.map((v) => v / n);
 };
 
-test('a 30 s demo recording survives a reload mid-recording and is recovered with ≤ 1 s lost', async () => {
+test('a 30 s demo recording survives a reload mid-recording and is recovered with ≤ 1 s lost', async (t) => {
   const { context, page } = await appPage(browser, server.url);
   const errors = watchErrors(page);
   await page.click('#source-demo');
@@ -69,6 +69,7 @@ test('a 30 s demo recording survives a reload mid-recording and is recovered wit
   assert.ok(recovered >= storedBefore - 1, `recovered ${recovered} s, ${storedBefore} s stored ${Date.now() - wallBefore} ms before the reload`);
   assert.match(await row.textContent(), /recovered/);
   assert.equal(await notice.isHidden(), true);
+  t.diagnostic(`recovered ${recovered.toFixed(2)} s; ${storedBefore.toFixed(2)} s were stored when the reload was asked for`);
 
   // The recovered session exports as a native file that opens again, frames and all.
   const id = await row.getAttribute('data-id');

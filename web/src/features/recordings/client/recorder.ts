@@ -151,6 +151,16 @@ export class Recorder {
       timer: setInterval(() => this.#flush(), this.#opts.flushEveryMs),
       quotaTimer: setInterval(() => void this.#checkQuota(), this.#opts.quotaEveryMs),
     };
+    // Leaving or hiding the page writes what is pending now instead of at the next tick
+    // (a reload or a closed tab then loses only what arrives after this).
+    const flushNow = () => this.#flush();
+    const onVisibility = () => document.visibilityState === 'hidden' && flushNow();
+    addEventListener('pagehide', flushNow);
+    document.addEventListener('visibilitychange', onVisibility);
+    active.unsubscribe.push(
+      () => removeEventListener('pagehide', flushNow),
+      () => document.removeEventListener('visibilitychange', onVisibility),
+    );
     this.#active = active;
     void this.#checkQuota();
     void navigator.storage?.persist?.().catch(() => undefined);
