@@ -15,15 +15,15 @@ const browser = await launch({ bluetooth: false });
 const page = await (await browser.newContext({ viewport: { width: 1280, height: 720 } })).newPage();
 await page.goto(server.url);
 await page.click('#source-demo');
-await page.waitForFunction(() => (window.__uip?.avatar.poses ?? 0) > 30, null, { timeout: 60_000, polling: 200 });
-await page.evaluate(() => window.__uip.session.perf.reset());
+await page.waitForFunction(() => (window.uip?.avatar.poses ?? 0) > 30, null, { timeout: 60_000, polling: 200 });
+await page.evaluate(() => window.uip.session.perf.reset());
 const fps = [];
 for (let s = 0; s < seconds; s++) {
   await page.waitForTimeout(1000);
-  fps.push(await page.evaluate(() => window.__uip.avatar.fps));
+  fps.push(await page.evaluate(() => window.uip.avatar.fps));
 }
-const perf = await page.evaluate(() => window.__uip.session.perf.snapshot());
-const renderer = await page.evaluate(() => window.__uip.avatar.scene.lite ? 'software (lite)' : 'GPU');
+const perf = await page.evaluate(() => window.uip.session.perf.snapshot());
+const renderer = await page.evaluate(() => window.uip.avatar.scene.lite ? 'software (lite)' : 'GPU');
 await browser.close();
 await server.close();
 fps.sort((a, b) => a - b);

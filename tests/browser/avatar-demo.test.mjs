@@ -52,7 +52,7 @@ test('demo: the avatar moves and follows the ground truth within the model test 
   await page.goto(server.url);
   const t0 = Date.now();
   await page.click('#source-demo');
-  await until(page, () => (window.__uip?.avatar.poses ?? 0) > 10, null, { timeout: 30_000, what: 'poses on the avatar' });
+  await until(page, () => (window.uip?.avatar.poses ?? 0) > 10, null, { timeout: 30_000, what: 'poses on the avatar' });
   const firstPoseS = (Date.now() - t0) / 1000;
   assert.match(await page.getByTestId('pose-model').textContent(), /Pose model: uip/);
   assert.match(await page.getByTestId('calibration-auto').textContent(), /T-pose .*applied/);
@@ -62,7 +62,7 @@ test('demo: the avatar moves and follows the ground truth within the model test 
   const clipS = truthFrames / demo.truth.fps;
   while (samples.length < 400) {
     const s = await page.evaluate((truthS) => {
-      const { session, avatar } = window.__uip;
+      const { session, avatar } = window.uip;
       const originMs = performance.timeOrigin + performance.now() - session.nowMs();
       // Stream time of the pose on show, relative to the clip's first truth frame.
       const clipT = (avatar.drawnTimeS * 1000 + originMs - session.transport.hostTimeAt(truthS)) / 1000;

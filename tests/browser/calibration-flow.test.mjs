@@ -58,7 +58,7 @@ test('calibration: a step with moving nodes is refused and says why; still -> T-
   const refused = await page.getByTestId('calibration-status').textContent();
   assert.match(refused, /Stand still: not applied: the \w+ node moved .*hold still and repeat/, refused);
   assert.equal(await page.getByTestId('calibration-status').getAttribute('data-result'), 'refused');
-  assert.equal(await page.evaluate(() => window.__uip.avatar.poses), 0, 'no pose before a T-pose');
+  assert.equal(await page.evaluate(() => window.uip.avatar.poses), 0, 'no pose before a T-pose');
 
   // 2. Held still in a T-pose: the guided walk applies all three steps.
   await page.evaluate(() => window.__fakeBluetooth.setMotion('still'));
@@ -80,7 +80,7 @@ test('calibration: a step with moving nodes is refused and says why; still -> T-
   // Each step counted down, then held.
   assert.ok(texts.some((t) => /T-pose: get ready, \d s/.test(t)) && texts.some((t) => /T-pose: hold for \d s/.test(t)));
   // After the T-pose the model poses the avatar.
-  await until(page, () => window.__uip.avatar.poses > 0, null, { what: 'poses after the T-pose' });
+  await until(page, () => window.uip.avatar.poses > 0, null, { what: 'poses after the T-pose' });
   assert.deepEqual(errors, []);
   await context.close();
 });

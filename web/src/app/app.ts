@@ -10,7 +10,13 @@ import { DemoTransport, loadDemoIndex, maybeGunzip } from '../features/live-capt
 import { ReplayTransport } from '../features/live-capture/client/replay-transport';
 import { SourcePanel } from '../features/live-capture/client/source-panel';
 import { WebBluetoothTransport } from '../features/live-capture/client/web-bluetooth-transport';
+import { unpackRecords } from '../features/live-capture/shared/raw-stream';
 import type { Transport } from '../features/live-capture/shared/transport';
+import { Library, type LoadedRecording } from '../features/recordings/client/library';
+import { reprocess } from '../features/recordings/client/reprocess';
+import { Recorder } from '../features/recordings/client/recorder';
+import { RecordingStore } from '../features/recordings/client/recording-store';
+import { RecordingsPanel } from '../features/recordings/client/recordings-panel';
 import { DebugPanel } from '../features/status/client/debug-panel';
 import { StatusPanel } from '../features/status/client/status-panel';
 import type { LiveAvatar } from '../features/viewer/client/live-avatar';
@@ -18,13 +24,26 @@ import { ViewerPanel } from '../features/viewer/client/viewer-panel';
 
 declare global {
   interface Window {
-    __uip?: { session: CaptureSession; avatar: LiveAvatar };
+    /** The scripting handle (browser console, tests, benches); no UI depends on it. */
+    uip?: {
+      session: CaptureSession;
+      avatar: LiveAvatar;
+      library: Library;
+      recorder: Recorder;
+      refresh(): unknown;
+      reprocess(rec: LoadedRecording): Promise<unknown>;
+    };
   }
 }
 
 export function startApp(root: HTMLElement): void {
   const baseUrl = new URL(import.meta.env.BASE_URL, location.href);
-  const session = new CaptureSession(new PipelineBridge(), { open: { poseModelUrl: new URL('models/uip', baseUrl).href } });
+  const bridge = new PipelineBridge();
+  const poseModelUrl = new URL('models/uip', baseUrl).href;
+  const session = new CaptureSession(bridge, { open: { poseModelUrl } });
+  /** The raw-stream reader: the wasm core's, in the worker. */
+  const parseRawStream = async (file: Uint8Array, signal = new AbortController().signal) =>
+    unpackRecords(await bridge.parseRawStream(signal, file));
   const status = new StatusPanel();
   const storedHeight = Number(localStorage.getItem('uip-body-height-m'));
   if (storedHeight > 1 && storedHeight < 2.5) session.setBodyHeight(storedHeight);
@@ -35,6 +54,34 @@ export function startApp(root: HTMLElement): void {
   };
   const viewer = new ViewerPanel(new URL('avatar/body.glb', baseUrl).href);
   const debug = new DebugPanel();
+  const library = new Library(new RecordingStore(), bridge);
+  const recorder = new Recorder(library.store);
+  let reprocessBridge: PipelineBridge | undefined;
+  const recordings = new RecordingsPanel({
+    session,
+    recorder,
+    library,
+    // Its own worker: re-processing must not reset the live session's core.
+    reprocessBridge: () => (reprocessBridge ??= new PipelineBridge()),
+    avatarUrl: new URL('avatar/body.glb', baseUrl).href,
+    showFrames: (e) => status.plot.push(e),
+  });
+  window.uip = {
+    library,
+    recorder,
+    session,
+    avatar: viewer.avatar,
+    refresh: () => recordings.refresh(),
+    /** Re-processes a loaded recording in a fresh worker of its own (then stopped). */
+    reprocess: async (rec: LoadedRecording) => {
+      const fresh = new PipelineBridge();
+      try {
+        return await reprocess(rec, fresh);
+      } finally {
+        fresh.terminate();
+      }
+    },
+  };
   const coreLine = h('p', { class: 'core-state', 'data-testid': 'core-state' }, '');
 
   /** Starts `make()`'s transport in place of whatever runs. */
@@ -49,10 +96,12 @@ export function startApp(root: HTMLElement): void {
       source.setActive(transport.kind);
       calibration.setSession(session);
       viewer.setSession(opened);
+      recordings.setSourceRunning(true);
     } catch (e) {
       source.setActive(undefined);
       calibration.setSession(undefined);
       viewer.setSession(undefined);
+      recordings.setSourceRunning(false);
       if (!session.opened) setText(coreLine, '');
       source.showError(e instanceof Error ? e.message : String(e));
     }
@@ -71,18 +120,26 @@ export function startApp(root: HTMLElement): void {
       void run(async () => {
         const [first] = await loadDemoIndex(baseUrl.href);
         if (!first) throw new Error(t('source-demo-missing'));
-        return new DemoTransport(new URL(`demo/${first.file}`, baseUrl), first);
+        return new DemoTransport(new URL(`demo/${first.file}`, baseUrl), parseRawStream, first);
       }),
-    replay: (file) => void run(async () => new ReplayTransport(await maybeGunzip(new Uint8Array(await file.arrayBuffer())))),
+    replay: (file) =>
+      void run(async () => {
+        const bytes = await maybeGunzip(new Uint8Array(await file.arrayBuffer()));
+        // A .uiprec (a zip) replays its raw packets; anything else is read as a raw stream.
+        if (bytes[0] === 0x50 && bytes[1] === 0x4b) return new ReplayTransport(unpackRecords((await library.open(bytes)).raw));
+        return new ReplayTransport(await parseRawStream(bytes));
+      }),
     stop: () =>
       void session.stop().then(() => {
         source.setActive(undefined);
         calibration.setSession(undefined);
         viewer.setSession(undefined);
+        recordings.setSourceRunning(false);
       }),
   });
 
   session.failures.on((e) => {
+    recordings.setSourceRunning(false);
     source.setActive(undefined);
     calibration.setSession(undefined);
     viewer.setSession(undefined);
@@ -92,8 +149,6 @@ export function startApp(root: HTMLElement): void {
   status.attach(session);
   viewer.attach(session);
   debug.attach(session, () => viewer.avatar.fps);
-  // For tests and the browser bench: the session and the avatar (no UI depends on it).
-  window.__uip = { session, avatar: viewer.avatar };
   calibration.setSession(undefined);
 
   root.replaceChildren(
@@ -101,11 +156,15 @@ export function startApp(root: HTMLElement): void {
     h(
       'main',
       { class: 'app-main' },
-      h('div', { class: 'col col-controls' }, source.el, status.links.el, calibration.el, debug.el),
+      h('div', { class: 'col col-controls' }, source.el, calibration.el, recordings.el, status.links.el, debug.el),
       h('div', { class: 'col col-status' }, viewer.el, status.el, status.plot.el),
     ),
     h('footer', { class: 'app-footer' }, coreLine),
   );
   status.plot.mount();
   void detectBleSupport().then((s) => source.setBleSupport(s));
+  recordings.setSourceRunning(false);
+  // ?session=<url of a .uiprec>: open it read-only (same origin, or a CORS-enabled URL).
+  const sessionParam = new URLSearchParams(location.search).get('session');
+  void recordings.init(sessionParam ? new URL(sessionParam, location.href).href : undefined);
 }

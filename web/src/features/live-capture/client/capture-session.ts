@@ -52,8 +52,20 @@ export interface FramesEvent {
   layout: FrameLayout;
 }
 
+/** A calibration step the session ran, with its answer (times on the session clock). */
+export interface CalibrationEvent {
+  step: CalibrationStep;
+  startMs: number;
+  endMs: number;
+  result: CalibrationResult;
+}
+
 export class CaptureSession {
   readonly frames = new Emitter<FramesEvent>();
+  /** Every notification as it arrives (what a recording stores), and `restarted` where a
+   * looping replay went back to its start (the core is opened afresh there). */
+  readonly received = new Emitter<Notification | 'restarted'>();
+  readonly calibrated = new Emitter<CalibrationEvent>();
   readonly stats = new Emitter<PipelineStats>();
   readonly links = new Emitter<LinkStatus[]>();
   /** The session stopped because of this error (the worker failed, or connecting failed). */
@@ -101,10 +113,6 @@ export class CaptureSession {
     this.#config = { ...this.#config, body_height_m: heightM };
   }
 
-  get config(): PipelineConfig {
-    return this.#config;
-  }
-
   /** Which transport runs, if any. */
   get kind(): TransportKind | undefined {
     return this.#transport?.kind;
@@ -112,6 +120,11 @@ export class CaptureSession {
 
   get transport(): Transport | undefined {
     return this.#transport;
+  }
+
+  /** What the core is opened with. */
+  get config(): PipelineConfig {
+    return this.#config;
   }
 
   /** What the worker answered when the session opened. */
@@ -144,6 +157,7 @@ export class CaptureSession {
     this.#unsubscribe = [
       transport.onNotification((n) => {
         this.#pending.push(n);
+        this.received.emit(n);
         this.#kick();
       }),
       transport.onLink((e) => this.#onLink(e)),
@@ -185,7 +199,10 @@ export class CaptureSession {
   /** Runs a calibration step over [startMs, endMs] of the session clock. */
   calibrate(step: CalibrationStep, startMs: number, endMs: number): Promise<CalibrationResult> {
     if (!this.#transport) return Promise.reject(new Error('calibrate: no session'));
-    return this.#bridge.calibrate(this.#abort.signal, step, startMs, endMs);
+    return this.#bridge.calibrate(this.#abort.signal, step, startMs, endMs).then((result) => {
+      this.calibrated.emit({ step, startMs, endMs, result });
+      return result;
+    });
   }
 
   #onLink(e: LinkEvent) {
@@ -195,6 +212,7 @@ export class CaptureSession {
       // back, so the core starts afresh. What arrived before belongs to the old core.
       this.#beforeRestart = [...(this.#beforeRestart ?? []), ...this.#pending];
       this.#pending = [];
+      this.received.emit('restarted');
     }
     const came_back = prev?.state === 'reconnecting' && e.state === 'connected';
     this.#linkStatus.set(e.link, {

@@ -9,7 +9,9 @@ import type { PipelineStats } from '../../status/shared/stats';
 import { forEachInBatch, type NotificationBatch } from '../shared/batch';
 import type { FrameLayout, OpenOptions, OpenResult, PipelineConfig } from '../shared/pipeline-config';
 import { layoutRange } from '../shared/pipeline-config';
+import type { PackedRawRecords } from '../shared/raw-stream';
 import { createCore, type CaptureCore, type CoreModule } from './core';
+import { encodeRawStreamWith, parseRawStreamWith, type RawStreamModule } from './raw-stream-codec';
 
 export interface StepResult {
   /** Frames that became ready, `layout.stride` floats each (buffer transferred). */
@@ -42,10 +44,21 @@ interface Session {
 /** Acceleration and orientation slots of the model input (the 15 distances may be NaN). */
 const IMU_INPUT_LEN = 72;
 
-export function createPipelineApi(loadModule: () => Promise<CoreModule>, loadPoseModel?: PoseModelLoader) {
-  let module: Promise<CoreModule> | undefined;
+export function createPipelineApi(loadModule: () => Promise<CoreModule & Partial<RawStreamModule>>, loadPoseModel?: PoseModelLoader) {
+  let module: Promise<CoreModule & Partial<RawStreamModule>> | undefined;
   let session: Session | undefined;
   const models = new Map<string, Promise<PoseModel>>();
+
+  const loaded = () =>
+    (module ??= loadModule().catch((e: unknown) => {
+      module = undefined; // let a later call retry
+      throw new Error(`pipeline: the wasm core failed to load: ${e instanceof Error ? e.message : String(e)}`);
+    }));
+  const rawStreamModule = async (): Promise<RawStreamModule> => {
+    const mod = await loaded();
+    if (!mod.parseRawStream || !mod.encodeRawStream) throw new Error('pipeline: this wasm build has no raw-stream codec');
+    return mod as RawStreamModule;
+  };
 
   const open = (): Session => {
     if (!session) throw new Error('pipeline: not open (call open first)');
@@ -94,10 +107,7 @@ export function createPipelineApi(loadModule: () => Promise<CoreModule>, loadPos
      * `options.poseModelUrl` with zero state. Loads wasm (and the model) on first use. A
      * model that fails to load leaves the session running without poses, and says why. */
     async open(config: PipelineConfig, options: OpenOptions = {}): Promise<OpenResult> {
-      const mod = await (module ??= loadModule().catch((e: unknown) => {
-        module = undefined; // let a later open retry
-        throw new Error(`pipeline: the wasm core failed to load: ${e instanceof Error ? e.message : String(e)}`);
-      }));
+      const mod = await loaded();
       session?.core.free();
       session = undefined;
       const { core, layout, kind } = createCore(mod, JSON.stringify(config));
@@ -157,6 +167,17 @@ export function createPipelineApi(loadModule: () => Promise<CoreModule>, loadPos
         s.pose?.reset();
       }
       return r;
+    },
+
+    /** Reads a raw stream file with the core's reader (independent of any session).
+     * Throws `RawStreamError` (code `raw_stream`) naming what is wrong and where. */
+    async parseRawStream(file: Uint8Array, allowTruncated: boolean): Promise<PackedRawRecords> {
+      return parseRawStreamWith(await rawStreamModule(), file, allowTruncated);
+    },
+
+    /** Writes records as a raw stream file with the core's writer. */
+    async encodeRawStream(records: PackedRawRecords): Promise<Uint8Array> {
+      return encodeRawStreamWith(await rawStreamModule(), records);
     },
 
     close(): void {
