@@ -58,9 +58,13 @@ def test_loader_and_validation_split(tmp_path):
 
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory):
-    """Trains a tiny UIP for 30 steps on two small synthetic clips (a third one validates)."""
+    """Trains a tiny UIP for 30 steps on two real clips (a third one validates): the
+    dataset builder imports, simulates and fuses the first three clips of the train split
+    of ../shared/data/mocap, as for the full training."""
     root = tmp_path_factory.mktemp("run")
-    data = write_synthetic_split(root / "data", clips=3, frames=150, seed=1)
+    from train import dataset
+    dataset.main(["--splits", "train", "--limit", "3", "--out", str(root / "shards"), "--workers", "1"])
+    data = root / "shards" / "train"
     args = TINY_ARGS + [f"--data_dir={data}", f"--out_dir={root / 'runs'}", "--name=tiny", "--models=uip",
                         "--epochs=1", "--steps_per_epoch=30"]
     (run_dir,) = train.main(args)
