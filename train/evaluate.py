@@ -98,25 +98,26 @@ def torch_predictor(run_dir: Path) -> Predictor:
     return predict
 
 
-def onnx_predictor(onnx_path: Path) -> Predictor:
-    """Streams a clip through an exported step model, one frame per call (export.py layout)."""
+def onnx_predictor(onnx_path: Path, chunk: int = 8) -> Predictor:
+    """Streams a clip through an exported step model (export.py layout), `chunk` frames per
+    call with the state fed back, as the browser worker runs it (a step's frames at once)."""
     import onnxruntime as ort
     sidecar = json.loads(onnx_path.with_suffix(".json").read_text())
     opts = ort.SessionOptions()
     opts.intra_op_num_threads = 1
     sess = ort.InferenceSession(str(onnx_path), opts, providers=["CPUExecutionProvider"])
     states = sidecar["state"]  # [{"name", "shape", "output"}], in input order
+    names = [o.name for o in sess.get_outputs()]
 
     def predict(x: np.ndarray):
         s = {st["name"]: np.zeros(st["shape"], np.float32) for st in states}
         quats, roots = [], []
-        for t in range(len(x)):
-            res = sess.run(None, {"model_input": x[t:t + 1].astype(np.float32), **s})
-            named = dict(zip([o.name for o in sess.get_outputs()], res))
+        for t in range(0, len(x), chunk):
+            named = dict(zip(names, sess.run(None, {"model_input": x[None, t:t + chunk].astype(np.float32), **s})))
             quats.append(named["pose_local_wxyz"][0])
             roots.append(named["root_pos_m"][0])
             s = {st["name"]: named[st["output"]] for st in states}
-        return quat_wxyz_to_rotmat(np.array(quats, np.float64)), np.array(roots, np.float64)
+        return quat_wxyz_to_rotmat(np.concatenate(quats).astype(np.float64)), np.concatenate(roots).astype(np.float64)
     return predict
 
 

@@ -1,4 +1,4 @@
-"""Exports trained pose models as streaming one-frame ONNX steps with a JSON sidecar.
+"""Exports trained pose models as streaming ONNX steps with a JSON sidecar.
 
     python -m train.export [--runs train/runs/full] [--models uip,imu_only,no_gcn] [--out DIR]
 
@@ -6,18 +6,24 @@ Writes `<out>/<model>.onnx` and `<out>/<model>.json` (default out: `<runs>/onnx/
 with `--out public/models` only when a real trained model is meant to ship). After
 export, onnxruntime is checked against PyTorch on a clip of the train split.
 
-ONNX step, batch 1, opset 17: inputs `model_input` (1, 87) float32 (NaN allowed in the
-distance slots: no measurement) and the state tensors named in the sidecar (zeros at
-the start of a capture); outputs `pose_local_wxyz` (1, 24, 4) local joint rotations
-(root: global pelvis orientation; unobserved joints identity), `root_pos_m` (1, 3)
-integrated root position (world, from 0 at the start), `root_delta_m` (1, 3) this frame's
-step, `contact_prob` (1, 2) left/right foot, then `<state>_out` for every state, which
-the caller feeds back as `<state>` on the next frame.
+ONNX step, batch 1, opset 18, any number of frames T per call: inputs `model_input`
+(1, T, 87) float32 (NaN allowed in the distance slots: no measurement) and the state
+tensors named in the sidecar (zeros at the start of a capture); outputs
+`pose_local_wxyz` (1, T, 24, 4) local joint rotations (root: global pelvis orientation;
+unobserved joints identity), `root_pos_m` (1, T, 3) integrated root position (world,
+from 0 at the start), `root_delta_m` (1, T, 3) each frame's step, `contact_prob` (1, T, 2)
+left/right foot, then `<state>_out` for every state, which the caller feeds back as
+`<state>` on the next call. The model is causal, so calls of 1 frame (live, one per
+frame) and of many (a live step's batch, re-processing a recording) give the same
+poses. The exporter is torch.export's (`dynamo=True`): the TorchScript tracer froze
+parts of the multi-frame graph to the traced length and diverged from PyTorch.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import json
 import sys
 import warnings
@@ -32,23 +38,22 @@ from train.layout import ACC, DIST, FPS, INPUT_DIM, JOINTS, ORI, PAIRS, PARENTS,
 from train.model import ModelConfig, UIPModel, rotmat_to_quat_wxyz
 
 REPO = Path(__file__).resolve().parents[1]
-OPSET = 17
+OPSET = 18
 OUTPUTS = ("pose_local_wxyz", "root_pos_m", "root_delta_m", "contact_prob")
 LICENCE = "trained on CC BY-NC 4.0 data (Bandai Namco): non-commercial use only"
 
 
 class StreamingStep(nn.Module):
-    """One frame of the model with its state passed in and out as separate tensors."""
+    """T frames of the model with its state passed in and out as separate tensors."""
 
     def __init__(self, model: UIPModel):
         super().__init__()
         self.model, self.names = model, list(model.state_spec(1))
 
-    def forward(self, model_input: torch.Tensor, *states: torch.Tensor):
-        out, new = self.model(model_input[:, None, :], dict(zip(self.names, states)))  # T = 1
-        quat = rotmat_to_quat_wxyz(out["rot_local"][:, 0])  # (1, 24, 4) wxyz
-        return (quat, out["root_pos"][:, 0], out["root_delta"][:, 0], out["contact_prob"][:, 0],
-                *[new[n] for n in self.names])
+    def forward(self, model_input: torch.Tensor, states: list[torch.Tensor]):
+        out, new = self.model(model_input, dict(zip(self.names, states)))  # (1, T, ...)
+        quat = rotmat_to_quat_wxyz(out["rot_local"])  # (1, T, 24, 4) wxyz
+        return (quat, out["root_pos"], out["root_delta"], out["contact_prob"], *[new[n] for n in self.names])
 
 
 def sidecar(model: UIPModel, extra: dict) -> dict:
@@ -58,7 +63,7 @@ def sidecar(model: UIPModel, extra: dict) -> dict:
         "model": model.kind.value,
         "fps": FPS,
         "opset": OPSET,
-        "input": {"name": "model_input", "shape": [1, INPUT_DIM], "dtype": "float32",
+        "input": {"name": "model_input", "shape": [1, "frames", INPUT_DIM], "dtype": "float32",
                   "layout": [{"name": "acc_root_frame_mps2", "offset": ACC.start, "len": ACC.stop - ACC.start},
                              {"name": "ori_root_frame_rowmajor3x3", "offset": ORI.start, "len": ORI.stop - ORI.start},
                              {"name": "dist_over_head_pelvis", "offset": DIST.start, "len": DIST.stop - DIST.start}],
@@ -67,11 +72,11 @@ def sidecar(model: UIPModel, extra: dict) -> dict:
                   "missing": "NaN in a distance slot = no measurement for that pair"},
         "state": [{"name": n, "shape": list(s), "output": f"{n}_out", "init": "zeros"} for n, s in spec.items()],
         "outputs": [
-            {"name": "pose_local_wxyz", "shape": [1, 24, 4], "doc": "local rotations w x y z, joint order `joints`; "
+            {"name": "pose_local_wxyz", "shape": [1, "frames", 24, 4], "doc": "local rotations w x y z, joint order `joints`; "
              "root = global pelvis orientation (world y up), unpredicted joints identity"},
-            {"name": "root_pos_m", "shape": [1, 3], "doc": "pelvis position, world (y up), m, 0 at the first frame's start"},
-            {"name": "root_delta_m", "shape": [1, 3], "doc": "this frame's root step, world, m"},
-            {"name": "contact_prob", "shape": [1, 2], "doc": "left, right foot contact probability"},
+            {"name": "root_pos_m", "shape": [1, "frames", 3], "doc": "pelvis position, world (y up), m, 0 at the first frame's start"},
+            {"name": "root_delta_m", "shape": [1, "frames", 3], "doc": "each frame's root step, world, m"},
+            {"name": "contact_prob", "shape": [1, "frames", 2], "doc": "left, right foot contact probability"},
         ],
         "joints": list(JOINTS), "parents": list(PARENTS), "predicted_joints": [JOINTS[j] for j in REDUCED_JOINTS],
         # where the pelvis stands at rest on the canonical body (root_pos_m starts at 0):
@@ -90,34 +95,38 @@ def export_model(model: UIPModel, out_dir: Path, extra: dict | None = None) -> P
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f"{model.kind.value}.onnx"
     spec = model.state_spec(1)
-    args = (torch.zeros(1, INPUT_DIM), *[torch.zeros(s) for s in spec.values()])
-    with warnings.catch_warnings():  # the tracer warns about the shape assert and the LSTM batch size: both fixed here
-        warnings.simplefilter("ignore", torch.jit.TracerWarning)
-        warnings.filterwarnings("ignore", message=".*batch_size other than 1.*")  # batch is 1
-        warnings.simplefilter("ignore", DeprecationWarning)  # dynamo=False: the TorchScript exporter, on purpose
+    args = (torch.zeros(1, 8, INPUT_DIM), [torch.zeros(s) for s in spec.values()])
+    frames = torch.export.Dim("frames", min=1, max=1 << 20)
+    with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):  # the exporter narrates each pass
+        warnings.simplefilter("ignore")
         torch.onnx.export(StreamingStep(model), args, str(path), input_names=["model_input", *spec],
-                          output_names=[*OUTPUTS, *[f"{n}_out" for n in spec]], opset_version=OPSET, dynamo=False)
+                          output_names=[*OUTPUTS, *[f"{n}_out" for n in spec]], opset_version=OPSET, dynamo=True,
+                          dynamic_shapes=({1: frames}, [None for _ in spec]), external_data=False)
     path.with_suffix(".json").write_text(json.dumps(sidecar(model, extra or {}), indent=1))
     return path
 
 
-def parity(model: UIPModel, onnx_path: Path, x: np.ndarray) -> float:
-    """Max |onnxruntime - PyTorch| over every output, streaming x (T, 87) frame by frame from zero state."""
+def parity(model: UIPModel, onnx_path: Path, x: np.ndarray, chunks: tuple[int, ...] = (1, 7, 64)) -> float:
+    """Max |onnxruntime - PyTorch| over every output: x (T, 87) streamed from zero state in
+    calls of `chunks` frames in turn (1, 7, 64, 1, 7, ...), against PyTorch over the whole of x."""
     import onnxruntime as ort
     sess = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
     step = StreamingStep(model.eval().cpu())
     names = step.names
-    s_t = [torch.zeros(s) for s in model.state_spec(1).values()]
-    s_o = [t.numpy() for t in s_t]
-    worst = 0.0
     with torch.no_grad():
-        for t in range(len(x)):
-            frame = np.asarray(x[t:t + 1], np.float32)
-            ref = step(torch.from_numpy(frame), *s_t)
-            got = sess.run(None, {"model_input": frame, **dict(zip(names, s_o))})
-            worst = max(worst, max(float(np.abs(r.numpy() - g).max()) for r, g in zip(ref, got)))
-            s_t, s_o = list(ref[len(OUTPUTS):]), got[len(OUTPUTS):]
-    return worst
+        ref = [r.numpy() for r in step(torch.from_numpy(np.asarray(x[None], np.float32)), [torch.zeros(s) for s in model.state_spec(1).values()])]
+    s_o = [np.zeros(s, np.float32) for s in model.state_spec(1).values()]
+    got: list[list[np.ndarray]] = [[] for _ in OUTPUTS]
+    t, k = 0, 0
+    while t < len(x):
+        n = chunks[k % len(chunks)]
+        res = sess.run(None, {"model_input": np.asarray(x[None, t:t + n], np.float32), **dict(zip(names, s_o))})
+        for i in range(len(OUTPUTS)):
+            got[i].append(res[i])
+        s_o = res[len(OUTPUTS):]
+        t, k = t + n, k + 1
+    worst = max(float(np.abs(np.concatenate(g, 1) - r).max()) for g, r in zip(got, ref[:len(OUTPUTS)]))
+    return max(worst, max(float(np.abs(a - b).max()) for a, b in zip(s_o, ref[len(OUTPUTS):])))
 
 
 def main(argv: list[str] | None = None) -> list[Path]:

@@ -68,8 +68,9 @@ test('demo: the avatar moves and follows the ground truth within the model test 
       const clipT = (avatar.drawnTimeS * 1000 + originMs - session.transport.hostTimeAt(truthS)) / 1000;
       return { clipT, joints: avatar.scene.joints() };
     }, demo.truth.first_frame_stream_s);
+    // One pass only: stop at the clip's end or when the loop starts over.
+    if (samples.length > 0 && (s.clipT >= clipS || s.clipT < samples.at(-1).clipT - 0.5)) break;
     if (s.clipT >= 0 && s.clipT < clipS) samples.push(s);
-    else if (samples.length > 0 && s.clipT >= clipS) break;
     await page.waitForTimeout(40);
   }
   assert.ok(samples.length >= 30, `only ${samples.length} samples inside the clip`);
@@ -77,6 +78,8 @@ test('demo: the avatar moves and follows the ground truth within the model test 
   let sum = 0;
   let n = 0;
   const pelvisTrack = [];
+  const truthTrack = [];
+  const wristTrack = [];
   for (const { clipT, joints } of samples) {
     const k = Math.round(clipT * demo.truth.fps);
     if (k < 0 || k >= truthFrames) continue;
@@ -85,13 +88,19 @@ test('demo: the avatar moves and follows the ground truth within the model test 
     for (let j = 0; j < J; j++) sum += Math.hypot(...sub(a[j], b[j]));
     n += J;
     pelvisTrack.push(joints[0]);
+    truthTrack.push(truthAt(k)[0]);
+    wristTrack.push(a[20]);
   }
   const errCm = (100 * sum) / n;
-  // The body walks: its pelvis travels, and its pose changes between samples.
-  const travel = Math.hypot(...sub(pelvisTrack.at(-1), pelvisTrack[0]));
-  console.log(`first pose after ${firstPoseS.toFixed(1)} s; ${samples.length} samples; root-aligned joint error ${errCm.toFixed(1)} cm (model test error ${testError.toFixed(1)} cm); pelvis travel ${travel.toFixed(2)} m`);
+  // The body walks: its pelvis travels with the truth's, and its arms swing.
+  const horizontal = (a, b) => Math.hypot(a[0] - b[0], a[2] - b[2]);
+  const travel = horizontal(pelvisTrack.at(-1), pelvisTrack[0]);
+  const truthTravel = horizontal(truthTrack.at(-1), truthTrack[0]);
+  const swing = Math.max(...wristTrack.map((p) => p[2])) - Math.min(...wristTrack.map((p) => p[2]));
+  console.log(`first pose after ${firstPoseS.toFixed(1)} s; ${samples.length} samples; root-aligned joint error ${errCm.toFixed(1)} cm (model test error ${testError.toFixed(1)} cm); pelvis travel ${travel.toFixed(2)} m (truth ${truthTravel.toFixed(2)} m); left wrist swing ${(100 * swing).toFixed(0)} cm`);
   assert.ok(errCm <= 1.5 * testError, `avatar is ${errCm.toFixed(1)} cm from the truth, model test error ${testError.toFixed(1)} cm`);
-  assert.ok(travel > 0.5, `the pelvis moved only ${travel.toFixed(2)} m over a walk`);
+  assert.ok(travel > 0.25 * truthTravel, `the pelvis moved ${travel.toFixed(2)} m, the truth ${truthTravel.toFixed(2)} m`);
+  assert.ok(swing > 0.05, `the left wrist swung only ${(100 * swing).toFixed(0)} cm`);
   assert.deepEqual(errors, []);
   await page.close();
 });

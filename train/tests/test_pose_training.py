@@ -106,7 +106,7 @@ def test_export_onnx_parity_and_sidecar(tiny_run, tmp_path):
     side = json.loads(path.with_suffix(".json").read_text())
     assert side["model"] == "uip" and side["opset"] >= 17 and "non-commercial" in side["licence"]
     assert [s["name"] for s in side["state"]] == list(model.state_spec(1))
-    assert side["state"][0]["shape"] == [2, 1, 32] and side["input"]["shape"] == [1, 87]  # (layers, batch, hidden)
+    assert side["state"][0]["shape"] == [2, 1, 32] and side["input"]["shape"] == [1, "frames", 87]  # (layers, batch, hidden)
 
 
 @pytest.mark.parametrize("kind", ["imu_only", "no_gcn"])

@@ -63,8 +63,14 @@ export function startApp(root: HTMLElement): void {
     library,
     // Its own worker: re-processing must not reset the live session's core.
     reprocessBridge: () => (reprocessBridge ??= new PipelineBridge()),
+    reprocessOpen: { poseModelUrl },
     avatarUrl: new URL('avatar/body.glb', baseUrl).href,
-    showFrames: (e) => status.plot.push(e),
+    // Replay drives the plots and, when the frames carry poses, the avatar.
+    showFrames: (e) => {
+      status.plot.push(e);
+      viewer.avatar.start();
+      viewer.avatar.onFrames(e);
+    },
   });
   window.uip = {
     library,
@@ -76,7 +82,7 @@ export function startApp(root: HTMLElement): void {
     reprocess: async (rec: LoadedRecording) => {
       const fresh = new PipelineBridge();
       try {
-        return await reprocess(rec, fresh);
+        return await reprocess(rec, fresh, { open: { poseModelUrl } });
       } finally {
         fresh.terminate();
       }

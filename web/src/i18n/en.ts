@@ -182,6 +182,8 @@ export const en = {
   'rec-compare-quantity': 'quantity',
   'rec-compare-recorded': 'recorded (v{version}), mean',
   'rec-compare-now': 're-processed, mean',
+  'rec-compare-recorded-pose': 'As recorded',
+  'rec-compare-now-pose': 'Re-processed now',
 } as const;
 
 export type MessageKey = keyof typeof en;

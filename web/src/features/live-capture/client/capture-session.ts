@@ -295,9 +295,12 @@ export class CaptureSession {
     if (!w || this.#clock() < w.endMs + this.#tickMs) return;
     this.#calibrationDue = undefined;
     for (const step of w.steps) {
-      const r = await this.#bridge.calibrate(signal, step, w.startMs - this.#originMs, w.endMs - this.#originMs);
+      const startMs = w.startMs - this.#originMs;
+      const endMs = w.endMs - this.#originMs;
+      const result = await this.#bridge.calibrate(signal, step, startMs, endMs);
       if (signal.aborted) return;
-      this.autoCalibrations.emit(r);
+      this.calibrated.emit({ step, startMs, endMs, result });
+      this.autoCalibrations.emit(result);
     }
   }
 

@@ -83,22 +83,32 @@ export function createPipelineApi(loadModule: () => Promise<CoreModule & Partial
     const outStride = s.layout.stride;
     const out = new Float32Array(count * outStride);
     const [inputAt, inputLen] = s.input!;
+    const inputs = new Float32Array(count * inputLen);
     let posed = 0;
+    let run = 0; // frames gathered for the next model call (consecutive posable frames)
+    let runStart = 0;
+    const flush = async () => {
+      await pose.run(inputs, run, out, runStart * outStride + inStride, outStride);
+      posed += run;
+      run = 0;
+    };
     for (let k = 0; k < count; k++) {
       const frame = core.subarray(k * inStride, (k + 1) * inStride);
       out.set(frame, k * outStride);
       const input = frame.subarray(inputAt, inputAt + inputLen);
-      const at = k * outStride + inStride;
       // Before the T-pose there is nothing to pose; a frame with a stale node has no
       // orientation to give (the model would carry NaN in its state for good). Such
-      // frames get no pose (NaN: the avatar holds its last one).
+      // frames get no pose (NaN: the avatar holds its last one) and split the calls.
       if (!s.posed || !input.subarray(0, IMU_INPUT_LEN).every(Number.isFinite)) {
-        out.fill(Number.NaN, at, at + POSE_STEP_FLOATS);
+        if (run > 0) await flush();
+        out.fill(Number.NaN, k * outStride + inStride, (k + 1) * outStride);
         continue;
       }
-      await pose.step(input, out, at);
-      posed += 1;
+      if (run === 0) runStart = k;
+      inputs.set(input, run * inputLen);
+      run += 1;
     }
+    if (run > 0) await flush();
     return { frames: out, posed };
   };
 

@@ -33,7 +33,7 @@ export interface PoseModelSidecar {
   format: string;
   model: string;
   fps: number;
-  input: { name: string; shape: [number, number] };
+  input: { name: string; shape: [1, 'frames', number] };
   state: { name: string; shape: number[]; output: string; init: 'zeros' }[];
   outputs: { name: string; shape: number[] }[];
   joints: string[];
@@ -53,7 +53,7 @@ export function checkSidecar(json: unknown, url: string): PoseModelSidecar {
   };
   if (!s || typeof s !== 'object') fail('the sidecar is not a JSON object');
   if (s.format !== SIDECAR_FORMAT) fail(`format ${JSON.stringify(s.format)}, expected ${SIDECAR_FORMAT}`);
-  if (!s.input || s.input.shape?.[1] !== 87) fail('input is not 87 values per frame');
+  if (!s.input || s.input.shape?.[1] !== 'frames' || s.input.shape?.[2] !== 87) fail('input is not (1, frames, 87): an export older than the multi-frame step');
   if (!Array.isArray(s.state) || s.state.some((x) => !x.name || !x.output || !Array.isArray(x.shape))) fail('bad state list');
   for (const name of ['pose_local_wxyz', 'root_pos_m', 'contact_prob']) {
     if (!s.outputs?.some((o) => o.name === name)) fail(`no output ${name}`);

@@ -1,5 +1,6 @@
 // The pose network in the worker: an exported streaming ONNX step (train/export.py) run
-// by onnxruntime-web, one frame at a time, its recurrent state fed back each frame.
+// by onnxruntime-web on each step's frames at once (the model is causal: any split of a
+// stream into calls gives the same poses), its recurrent state fed back each call.
 // No DOM. The caller passes the onnxruntime module in, so the worker entry decides how
 // onnxruntime finds its wasm (served from this origin) and tests can use Node's build.
 import type * as Ort from 'onnxruntime-web';
@@ -7,23 +8,21 @@ import { checkSidecar, type PoseModelSidecar } from '../shared/pose-layout';
 
 export type OrtModule = typeof Ort;
 
-/** Floats one step writes: pose_wxyz (96), root_m (3), contact_prob (2). */
+/** Floats one frame's pose takes: pose_wxyz (96), root_m (3), contact_prob (2). */
 export const POSE_STEP_FLOATS = 96 + 3 + 2;
+/** Model input values per frame. */
+const INPUT_LEN = 87;
 
 export class PoseModel {
   readonly sidecar: PoseModelSidecar;
   readonly #ort: OrtModule;
   readonly #session: Ort.InferenceSession;
   #state: Record<string, Ort.Tensor> = {};
-  readonly #input: Float32Array;
-  readonly #inputTensor: Ort.Tensor;
 
   private constructor(ort: OrtModule, session: Ort.InferenceSession, sidecar: PoseModelSidecar) {
     this.#ort = ort;
     this.#session = session;
     this.sidecar = sidecar;
-    this.#input = new Float32Array(sidecar.input.shape[1]);
-    this.#inputTensor = new ort.Tensor('float32', this.#input, sidecar.input.shape);
     this.reset();
   }
 
@@ -57,21 +56,28 @@ export class PoseModel {
   }
 
   /**
-   * Runs one frame: `modelInput` (87 values, NaN = a distance not measured) in, and
-   * POSE_STEP_FLOATS values written to `out` at `offset`. Frames must come in order,
-   * one per model frame (60 Hz).
+   * Runs `n` consecutive frames (`inputs`: n × 87 values, NaN = a distance not measured)
+   * and writes POSE_STEP_FLOATS values per frame into `out`: frame k at
+   * `offset + k * stride`. Frames must come in order, one per model frame (60 Hz).
    */
-  async step(modelInput: Float32Array, out: Float32Array, offset: number): Promise<void> {
-    this.#input.set(modelInput);
-    const result = await this.#session.run({ [this.sidecar.input.name]: this.#inputTensor, ...this.#state });
+  async run(inputs: Float32Array, n: number, out: Float32Array, offset: number, stride: number): Promise<void> {
+    if (n === 0) return;
+    const input = new this.#ort.Tensor('float32', inputs.subarray(0, n * INPUT_LEN), [1, n, INPUT_LEN]);
+    const result = await this.#session.run({ [this.sidecar.input.name]: input, ...this.#state });
     for (const s of this.sidecar.state) this.#state[s.name] = result[s.output]!;
-    out.set(result.pose_local_wxyz!.data as Float32Array, offset);
+    const pose = result.pose_local_wxyz!.data as Float32Array;
     const root = result.root_pos_m!.data as Float32Array;
+    const contact = result.contact_prob!.data as Float32Array;
     const rest = this.sidecar.pelvis_rest_m;
-    out[offset + 96] = root[0]! + rest[0];
-    out[offset + 97] = root[1]! + rest[1];
-    out[offset + 98] = root[2]! + rest[2];
-    out.set(result.contact_prob!.data as Float32Array, offset + 99);
+    for (let k = 0; k < n; k++) {
+      const at = offset + k * stride;
+      out.set(pose.subarray(96 * k, 96 * k + 96), at);
+      out[at + 96] = root[3 * k]! + rest[0];
+      out[at + 97] = root[3 * k + 1]! + rest[1];
+      out[at + 98] = root[3 * k + 2]! + rest[2];
+      out[at + 99] = contact[2 * k]!;
+      out[at + 100] = contact[2 * k + 1]!;
+    }
   }
 
   async release(): Promise<void> {

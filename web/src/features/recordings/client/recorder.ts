@@ -101,7 +101,7 @@ export class Recorder {
         duration_s: 0,
         app: { name: APP_NAME, version: APP_VERSION },
         core: { kind: opened.coreKind, protocol_version: opened.protocolVersion },
-        model: (opened as { model?: RecordingModel }).model ?? null,
+        model: opened.poseModel ? { name: opened.poseModel.name, params: opened.poseModel.params, licence: opened.poseModel.licence } : null,
         source: session.kind,
         body_height_m: config.body_height_m,
         pipeline_config: { ...config },
@@ -248,4 +248,3 @@ export class Recorder {
   }
 }
 
-type RecordingModel = { name?: string; version?: string };

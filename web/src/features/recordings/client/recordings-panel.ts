@@ -6,9 +6,11 @@ import { h, setText } from '../../../commons/dom';
 import { t } from '../../../i18n';
 import type { CaptureSession } from '../../live-capture/client/capture-session';
 import { maybeGunzip } from '../../live-capture/client/demo-transport';
-import { timeOffset, type FrameLayout } from '../../live-capture/shared/pipeline-config';
+import { timeOffset, type FrameLayout, type OpenOptions } from '../../live-capture/shared/pipeline-config';
 import type { FramesEvent } from '../../live-capture/client/capture-session';
+import { hasPose, poseFrames } from '../shared/pose-frames';
 import { RECORDING_EXTENSION } from '../shared/recording-file';
+import { PoseCompareView } from './pose-compare';
 import { EXPORT_FORMATS, exportRecording, download, share, type ExportFormat } from './exports';
 import type { Library, LoadedRecording } from './library';
 import type { Recorder } from './recorder';
@@ -21,6 +23,8 @@ export interface RecordingsPanelDeps {
   library: Library;
   /** A bridge of its own for re-processing (the live session keeps its core). */
   reprocessBridge: () => ReprocessBridge;
+  /** How re-processing opens its core (the current pose model). */
+  reprocessOpen?: OpenOptions;
   avatarUrl: string;
   /** Where replayed frames go (the signal plot). */
   showFrames: (e: FramesEvent) => void;
@@ -42,6 +46,7 @@ export class RecordingsPanel {
   readonly #file: HTMLInputElement;
   readonly #player: HTMLDivElement;
   readonly #compare: HTMLDivElement;
+  #poseCompare: PoseCompareView | undefined;
   /** A recording opened read-only (from a URL), shown above the library. */
   #readOnly: LoadedRecording | undefined;
   #playing: { stop(): void } | undefined;
@@ -338,10 +343,13 @@ export class RecordingsPanel {
   }
 
   async #reprocess(rec: LoadedRecording): Promise<void> {
+    this.#poseCompare?.dispose();
+    this.#poseCompare = undefined;
     this.#compare.hidden = false;
     this.#compare.dataset.state = 'running';
     setText(this.#compare, t('rec-reprocessing', { name: rec.manifest.name }));
     const result = await reprocess(rec, this.#d.reprocessBridge(), {
+      open: this.#d.reprocessOpen,
       onProgress: (p) => setText(this.#compare, t('rec-reprocessing-progress', { percent: Math.round(p * 100) })),
     });
     const diffs = compareFrames(
@@ -387,6 +395,22 @@ export class RecordingsPanel {
         ),
       ),
     );
+    // The two results on two avatars, side by side, when both carry poses.
+    const recordedLayout = rec.manifest.frames.layout as FrameLayout;
+    if (hasPose(recordedLayout) && hasPose(result.layout)) {
+      try {
+        this.#poseCompare = new PoseCompareView(
+          [
+            { label: t('rec-compare-recorded-pose'), poses: poseFrames(recordedLayout, rec.frames), offsetS: -rec.manifest.session_offset_ms / 1000 },
+            { label: t('rec-compare-now-pose'), poses: poseFrames(result.layout, result.frames), offsetS: 0 },
+          ],
+          this.#d.avatarUrl,
+        );
+        this.#compare.append(this.#poseCompare.el);
+      } catch (e) {
+        this.#compare.append(h('p', {}, e instanceof Error ? e.message : String(e)));
+      }
+    }
   }
 
   #showWarning(message: string | undefined): void {

@@ -3,14 +3,14 @@
 // ran, and the core opened afresh at each restart of a looping source. The result sits
 // beside the recorded frames for comparison.
 import type { NotificationBatch } from '../../live-capture/shared/batch';
-import type { FrameLayout, OpenResult, PipelineConfig } from '../../live-capture/shared/pipeline-config';
+import type { FrameLayout, OpenOptions, OpenResult, PipelineConfig } from '../../live-capture/shared/pipeline-config';
 import type { CalibrationResult, CalibrationStep } from '../../calibration/shared/steps';
 import type { StepResult } from '../../live-capture/worker/pipeline';
 import { layoutRange, timeOffset } from '../../live-capture/shared/pipeline-config';
 import type { LoadedRecording } from './library';
 
 export interface ReprocessBridge {
-  open(signal: AbortSignal, config: PipelineConfig): Promise<OpenResult>;
+  open(signal: AbortSignal, config: PipelineConfig, options?: OpenOptions): Promise<OpenResult>;
   step(signal: AbortSignal, batch: NotificationBatch, nowMs: number, wantStats: boolean): Promise<StepResult>;
   calibrate(signal: AbortSignal, step: CalibrationStep, startMs: number, endMs: number): Promise<CalibrationResult>;
 }
@@ -32,12 +32,12 @@ const BATCH = 4000;
 export async function reprocess(
   rec: LoadedRecording,
   bridge: ReprocessBridge,
-  opts: { signal?: AbortSignal; config?: PipelineConfig; onProgress?: (fraction: number) => void } = {},
+  opts: { signal?: AbortSignal; config?: PipelineConfig; open?: OpenOptions; onProgress?: (fraction: number) => void } = {},
 ): Promise<ReprocessResult> {
   const signal = opts.signal ?? new AbortController().signal;
   const config = opts.config ?? (rec.manifest.pipeline_config as unknown as PipelineConfig);
   const t0 = performance.now();
-  let opened = await bridge.open(signal, config);
+  let opened = await bridge.open(signal, config, opts.open);
   const out: Float32Array[] = [];
   let total = 0;
   const keep = (r: StepResult) => {
@@ -75,7 +75,7 @@ export async function reprocess(
     const atUs = i < n ? raw.timesUs[i]! : Infinity;
     if (nextRestart !== undefined && atUs > nextRestart) {
       restarts.shift();
-      opened = await bridge.open(signal, config);
+      opened = await bridge.open(signal, config, opts.open);
     } else if (nextCal && atUs > nextCal.end_ms * 1000) {
       calibrations.shift();
       await bridge.calibrate(signal, nextCal.step as CalibrationStep, nextCal.start_ms, nextCal.end_ms);

@@ -35,7 +35,13 @@ export function poseFrames(layout: FrameLayout, frames: Float32Array): PoseFrame
   const [ro] = layoutRange(layout, 'pose_wxyz')!;
   const [to] = layoutRange(layout, 'root_m')!;
   const stride = layout.stride;
-  const count = Math.floor(frames.length / stride);
+  const all = Math.floor(frames.length / stride);
+  // Frames without a pose (NaN: before the T-pose calibration, or a node stale) are not
+  // motion: they are left out, so exports and replays hold only posed frames.
+  const posed: number[] = [];
+  for (let f = 0; f < all; f++) if (Number.isFinite(frames[f * stride + ro]!) && Number.isFinite(frames[f * stride + to]!)) posed.push(f);
+  if (posed.length === 0 && all > 0) throw new NoPoseError();
+  const count = posed.length;
   const out: PoseFrames = {
     count,
     fps: 60,
@@ -44,8 +50,8 @@ export function poseFrames(layout: FrameLayout, frames: Float32Array): PoseFrame
     rootM: new Float64Array(count * 3),
   };
   const tOff = timeOffset(layout);
-  for (let f = 0; f < count; f++) {
-    const base = f * stride;
+  posed.forEach((src, f) => {
+    const base = src * stride;
     out.timesS[f] = frames[base + tOff]!;
     for (let j = 0; j < 24; j++) {
       const q = base + ro + j * 4;
@@ -54,7 +60,7 @@ export function poseFrames(layout: FrameLayout, frames: Float32Array): PoseFrame
       out.rotWxyz.set([w / n, x / n, y / n, z / n], f * 96 + j * 4);
     }
     for (let k = 0; k < 3; k++) out.rootM[f * 3 + k] = frames[base + to + k]!;
-  }
+  });
   if (count > 1) {
     const dt = (out.timesS[count - 1]! - out.timesS[0]!) / (count - 1);
     if (dt > 0) out.fps = Math.round(1 / dt);
