@@ -1,0 +1,136 @@
+"""Writes docs/results/pose.md from the evaluation JSON (`python -m train.evaluate --json`).
+
+    python -m train.report docs/results/pose.json [--merge A.json B.json ...] [--onnx ONNX.json]
+                           [--runs train/runs/full] [--out docs/results/pose.md]
+
+`--merge` first combines the per-model JSON files of separate evaluate runs (same shards,
+same code) into the first argument. `--onnx` adds the check of the shipped ONNX files
+(`python -m train.evaluate --model public/models --models uip --json ONNX.json`).
+Every figure in the page comes from these files; nothing is typed in by hand.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+NAMES = {"uip": "UIP (ours)", "imu_only": "IMU only (w/o inter-sensor distances)", "no_gcn": "w/o DA-GCN (distances into the LSTM)"}
+METRICS = [("sip_err_deg", "SIP err (°)", 2), ("angle_err_deg", "angle err (°)", 2), ("pos_err_cm", "pos err (cm)", 2),
+           ("jitter_km_s3", "jitter (km/s³)", 3)]
+TRANS = [("trans_err_2m_m", "trans err 2 m (m)", 3), ("trans_err_5m_m", "trans err 5 m (m)", 3)]
+
+
+def fmt(v, digits):
+    return "—" if v is None else f"{v:.{digits}f}"
+
+
+def rel(a, b):
+    """Change of a against b, percent."""
+    return 100.0 * (a - b) / b
+
+
+def table(models: dict, key: str | None, with_trans: bool) -> list[str]:
+    cols = METRICS + (TRANS if with_trans else [])
+    lines = ["| model | " + " | ".join(c[1] for c in cols) + " | frames |", "|---" * (len(cols) + 2) + "|"]
+    for kind in ("uip", "no_gcn", "imu_only"):
+        if kind not in models:
+            continue
+        m = models[kind] if key is None else models[kind][key]
+        lines.append(f"| {NAMES[kind]} | " + " | ".join(fmt(m.get(c[0]), c[2]) for c in cols) + f" | {m['frames']:,} |")
+    return lines
+
+
+def render(res: dict, onnx: dict | None, runs: Path) -> str:
+    models = res["models"]
+    out = ["# Pose model results", "",
+           "Test split of `../shared/data/mocap` (`splits.json`: Bandai Namco dataset-1 and the CMU ASF/AMC subjects 01-03, "
+           "never seen in training), simulated and fused by the live pipeline exactly as the training data "
+           f"(`docs/dataset.md`): {res['clips']} clips, {models[next(iter(models))]['frames']:,} frames at 60 Hz. "
+           f"Runner: {res['runner']}. Convention: {res['convention']} (the reference evaluator's; metric definitions in "
+           "`train/metrics.py`, after `../shared/reference.md`).", "",
+           "Made by:", "",
+           "    python -m train.train --config train/configs/full.py --time_budget_min=40   # the three models",
+           "    python -m train.evaluate --runs train/runs/full --robustness --json docs/results/pose.json",
+           "    python -m train.report docs/results/pose.json", ""]
+    out += ["## Overall (Table 2 style)", ""] + table(models, None, True) + [""]
+    out += ["## Split by the clip's mean acceleration", "", "Mean |a| ≤ 1 m/s² (slow):", ""] + table(models, "acc_le_1", False)
+    out += ["", "Mean |a| > 1 m/s² (fast):", ""] + table(models, "acc_gt_1", False) + [""]
+
+    if "uip" in models and "imu_only" in models:
+        u, i = models["uip"], models["imu_only"]
+        d_pos, d_jit, d_sip = rel(u["pos_err_cm"], i["pos_err_cm"]), rel(u["jitter_km_s3"], i["jitter_km_s3"]), rel(u["sip_err_deg"], i["sip_err_deg"])
+        out += ["## Against the targets", "",
+                "| UIP vs IMU only | change | target | met |", "|---|---|---|---|",
+                f"| SIP error | {d_sip:+.1f} % | lower | {'yes' if d_sip < 0 else 'no'} |",
+                f"| position error | {d_pos:+.1f} % | ≤ −20 % | {'yes' if d_pos <= -20 else 'no'} |",
+                f"| jitter | {d_jit:+.1f} % | ≤ −80 % | {'yes' if d_jit <= -80 else 'no'} |", ""]
+        if "no_gcn" in models:
+            g = models["no_gcn"]
+            out += [f"Ablation: distances into the LSTM without the GCN change the position error by "
+                    f"{rel(g['pos_err_cm'], i['pos_err_cm']):+.1f} % and the jitter by {rel(g['jitter_km_s3'], i['jitter_km_s3']):+.1f} % "
+                    f"against IMU only; the DA-GCN on top (UIP) by {rel(u['pos_err_cm'], g['pos_err_cm']):+.1f} % and "
+                    f"{rel(u['jitter_km_s3'], g['jitter_km_s3']):+.1f} % against that.", ""]
+
+    rob = {k: m["robustness"] for k, m in models.items() if "robustness" in m}
+    if rob:
+        names = list(next(iter(rob.values())))
+        out += ["## Robustness (distance perturbations, `--robustness`)", "",
+                "Distance noise scaled ×K about the truth (paper Fig. 9), 10 % of UWB rounds dropped, one limb node "
+                "without UWB (its five distances NaN, each clip a different node); definitions in `train/evaluate.py`.", "",
+                "| model | perturbation | SIP err (°) | pos err (cm) | jitter (km/s³) | trans err 2 m (m) |", "|---|---|---|---|---|---|"]
+        for kind, r in rob.items():
+            for name in names:
+                m = r[name]
+                out.append(f"| {NAMES[kind]} | {name} | {fmt(m['sip_err_deg'], 2)} | {fmt(m['pos_err_cm'], 2)} | "
+                           f"{fmt(m['jitter_km_s3'], 3)} | {fmt(m.get('trans_err_2m_m'), 3)} |")
+        out.append("")
+
+    if onnx and "uip" in onnx["models"] and "uip" in models:
+        o, p = onnx["models"]["uip"], models["uip"]
+        worst = max(abs(rel(o[k], p[k])) for k, _, _ in METRICS + TRANS)
+        out += ["## The shipped ONNX file", "",
+                "    python -m train.evaluate --model public/models --models uip --json OUT.json", "",
+                f"streams the test split through `public/models/uip.onnx` with onnxruntime (8 frames per call, state fed back, "
+                f"as the browser worker does). Largest relative difference to the PyTorch row above over the six figures: "
+                f"{worst:.3f} %.", ""] + table({"uip": o}, None, True) + [""]
+
+    walls = []
+    for kind in ("uip", "imu_only", "no_gcn"):
+        f = runs / kind / "wall_time.json"
+        if f.is_file():
+            w = json.loads(f.read_text())
+            walls.append(f"| {NAMES[kind]} | {w['steps']:,} | {w['wall_s'] / 60:.1f} min | {w['s_per_step']:.2f} s | {w['device']}, {w['threads']} thread(s) |")
+    if walls:
+        out += ["## Training", "",
+                "One command trains all three on the same data and code paths (`train/train.py`), seed 1337, checkpoints and "
+                "resume in `train/runs/full/<model>/`. Wall time as measured by the run (this 2-core machine, shared with "
+                "other work during the run):", "",
+                "| model | steps | wall time | per step | device |", "|---|---|---|---|---|"] + walls + [""]
+    return "\n".join(out)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("results", type=Path)
+    ap.add_argument("--merge", type=Path, nargs="*", default=[])
+    ap.add_argument("--onnx", type=Path)
+    ap.add_argument("--runs", type=Path, default=REPO / "train/runs/full")
+    ap.add_argument("--out", type=Path, default=REPO / "docs/results/pose.md")
+    a = ap.parse_args(sys.argv[1:] if argv is None else argv)
+    if a.merge:
+        parts = [json.loads(p.read_text()) for p in a.merge]
+        merged = {**parts[0], "models": {k: v for p in parts for k, v in p["models"].items()}}
+        if any(p["clips"] != merged["clips"] or p["shards"] != merged["shards"] for p in parts):
+            raise SystemExit("--merge: the files were evaluated on different shards")
+        a.results.write_text(json.dumps(merged, indent=1))
+    res = json.loads(a.results.read_text())
+    onnx = json.loads(a.onnx.read_text()) if a.onnx else None
+    a.out.write_text(render(res, onnx, a.runs) + "\n")
+    print(f"wrote {a.out}")
+
+
+if __name__ == "__main__":
+    main()
