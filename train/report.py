@@ -6,6 +6,7 @@
 `--merge` first combines the per-model JSON files of separate evaluate runs (same shards,
 same code) into the first argument. `--onnx` adds the check of the shipped ONNX files
 (`python -m train.evaluate --model public/models --models uip --json ONNX.json`).
+Also writes the shipped model's card, public/models/model-card.md.
 Every figure in the page comes from these files; nothing is typed in by hand.
 """
 
@@ -112,6 +113,50 @@ def render(res: dict, onnx: dict | None, runs: Path) -> str:
     return "\n".join(out)
 
 
+def render_card(res: dict, runs: Path, sidecar: dict) -> str:
+    """public/models/model-card.md: what the shipped model is, on what data, under which terms, how good."""
+    u = res["models"]["uip"]
+    i = res["models"].get("imu_only")
+    w = json.loads((runs / "uip" / "wall_time.json").read_text()) if (runs / "uip" / "wall_time.json").is_file() else None
+    lines = [
+        "# Model card: `uip.onnx`", "",
+        "The Ultra Inertial Poser network (paper §3.3; `train/model.py`): an LSTM branch and a distance-aware GCN "
+        "branch give the five leaf sensors' positions, fused by each leaf's own acceleration (Eq. 8); a kinematics "
+        "decoder gives 15 reduced joints' local rotations (6D), the root velocity and foot contacts; translation "
+        "is integrated from contacts and velocity. Causal, streaming: one ONNX step takes any number of frames "
+        "with its recurrent state in and out (`uip.json` lists inputs, outputs and state).", "",
+        "| | |", "|---|---|",
+        f"| parameters | {sidecar['params']:,} |",
+        f"| input | 87 values per frame at {sidecar['fps']} Hz from `uip_fusion::features` (6 root-frame accelerations, "
+        "6 root-frame orientations, 15 distances over the head-pelvis distance; NaN = not measured) |",
+        "| output | 24 SMPL-order local joint rotations (quaternions), pelvis position, foot contact probabilities |",
+        f"| ONNX | opset {sidecar['opset']}, onnxruntime-web wasm backend in the app |",
+        f"| training | `python -m train.train --config train/configs/full.py` ({w['steps']:,} steps, {w['wall_s'] / 60:.0f} min on "
+        f"a 2-core CPU, seed 1337) |" if w else "| training | `python -m train.train --config train/configs/full.py` |",
+        f"| git | {sidecar.get('git')} |", "",
+        "## Data and licence", "",
+        "Trained on the **train split** of `../shared/data/mocap` (`splits.json`): Bandai Namco Research Motion "
+        "Dataset 2 (**CC BY-NC 4.0**) and the CMU Graphics Lab BVH release (CMU terms: free for all uses, no resale), "
+        "retargeted onto the CC0 canonical body, worn by six simulated nodes (LSM6DS noise, DW1000 ranging, BLE "
+        "link) and fused by the app's own pipeline (`docs/dataset.md`). No SMPL model data was used or is shipped.", "",
+        "**Because the training data includes CC BY-NC 4.0 material, the trained weights are for non-commercial "
+        "use only.** The code that trains them is ours (MIT OR Apache-2.0); a model trained on data with other "
+        "terms carries those terms instead.", "",
+        "## Results on the test split", "",
+        f"Held-out clips (Bandai dataset-1, CMU ASF/AMC subjects 01-03), {u['frames']:,} frames; full tables with "
+        "the baselines, the acceleration split and robustness in `docs/results/pose.md`.", "",
+        "| model | SIP err (°) | angle err (°) | pos err (cm) | jitter (km/s³) | trans err 2 m (m) |", "|---|---|---|---|---|---|",
+        f"| UIP (this file) | {u['sip_err_deg']:.2f} | {u['angle_err_deg']:.2f} | {u['pos_err_cm']:.2f} | {u['jitter_km_s3']:.3f} | {u['trans_err_2m_m']:.3f} |",
+    ]
+    if i:
+        lines.append(f"| IMU only (baseline) | {i['sip_err_deg']:.2f} | {i['angle_err_deg']:.2f} | {i['pos_err_cm']:.2f} | {i['jitter_km_s3']:.3f} | {i['trans_err_2m_m']:.3f} |")
+    lines += ["", "## Limits", "",
+              "- Trained and tested on simulated sensors (real mocap, simulated IMU/UWB); not yet on real hardware.",
+              "- The root translation drifts (see the translation errors); the pose is what this model is for.",
+              "- One body model (the canonical CC0 body, scaled by height 1.5-2.0 m in training).", ""]
+    return "\n".join(lines)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("results", type=Path)
@@ -119,6 +164,7 @@ def main(argv=None):
     ap.add_argument("--onnx", type=Path)
     ap.add_argument("--runs", type=Path, default=REPO / "train/runs/full")
     ap.add_argument("--out", type=Path, default=REPO / "docs/results/pose.md")
+    ap.add_argument("--card", type=Path, default=REPO / "public/models/model-card.md", help="model card of the shipped model")
     a = ap.parse_args(sys.argv[1:] if argv is None else argv)
     if a.merge:
         parts = [json.loads(p.read_text()) for p in a.merge]
@@ -130,6 +176,10 @@ def main(argv=None):
     onnx = json.loads(a.onnx.read_text()) if a.onnx else None
     a.out.write_text(render(res, onnx, a.runs) + "\n")
     print(f"wrote {a.out}")
+    sidecar = a.card.parent / "uip.json"
+    if "uip" in res["models"] and sidecar.is_file():
+        a.card.write_text(render_card(res, a.runs, json.loads(sidecar.read_text())) + "\n")
+        print(f"wrote {a.card}")
 
 
 if __name__ == "__main__":
