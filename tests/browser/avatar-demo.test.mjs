@@ -3,8 +3,10 @@
 // and the avatar's joints follow the clip's ground truth (public/demo/*.truth.f32).
 // Compared root-aligned, as the model's test metric is: positions relative to the pelvis,
 // in a body frame made of the hips and the spine (the ground truth has positions only).
+// UIP_WRITE_SCREENSHOTS=1 also writes docs/images/app-demo.png (the main screen).
 import assert from 'node:assert/strict';
 import { readFileSync } from 'node:fs';
+import { fileURLToPath } from 'node:url';
 import { after, before, test } from 'node:test';
 import { launch, until, watchErrors } from './support/browser.mjs';
 import { serveDist } from './support/server.mjs';
@@ -102,5 +104,9 @@ test('demo: the avatar moves and follows the ground truth within the model test 
   assert.ok(travel > 0.25 * truthTravel, `the pelvis moved ${travel.toFixed(2)} m, the truth ${truthTravel.toFixed(2)} m`);
   assert.ok(swing > 0.05, `the left wrist swung only ${(100 * swing).toFixed(0)} cm`);
   assert.deepEqual(errors, []);
+  // UIP_WRITE_SCREENSHOTS=1: the main screen with the avatar walking (README, docs/web.md).
+  if (process.env.UIP_WRITE_SCREENSHOTS === '1') {
+    await page.screenshot({ path: fileURLToPath(new URL('../../docs/images/app-demo.png', import.meta.url)) });
+  }
   await page.close();
 });
