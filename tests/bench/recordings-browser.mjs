@@ -37,6 +37,14 @@ try {
       links: new Uint8Array(n * loops),
     };
     const restarts = [];
+    // Each pass calibrates on the demo's still T-pose (as the app does live), so the pose
+    // model runs on every pass, in the recorded frames and in the re-processing.
+    const [stillA, stillB] = (await (await fetch('demo/index.json')).json()).streams[0].calibration.still_s;
+    const calibration = [];
+    for (let l = 0; l < loops; l++) {
+      const passMs = (demo.timesUs[0] + l * periodUs) / 1000;
+      for (const step of ['still', 'tpose']) calibration.push({ step, start_ms: passMs + stillA * 1000, end_ms: passMs + stillB * 1000, ok: true });
+    }
     for (let l = 0; l < loops; l++) {
       raw.bytes.set(demo.bytes, l * demo.bytes.length);
       raw.lengths.set(demo.lengths, l * n);
@@ -48,7 +56,7 @@ try {
       format: 'uip-recording', version: 1, id: 'bench', name: `bench ${minutes} min`, created_utc: new Date().toISOString(),
       duration_s: raw.timesUs[raw.timesUs.length - 1] / 1e6, app: { name: 'ultra-inertial-poser', version: 'bench' },
       core: { kind: 'pipeline', protocol_version: 1 }, model: null, source: 'demo', body_height_m: 1.75,
-      pipeline_config: { model_rate_hz: 60, body_height_m: 1.75 }, calibration: [], restarts_us: restarts,
+      pipeline_config: { model_rate_hz: 60, body_height_m: 1.75 }, calibration, restarts_us: restarts,
       session_offset_ms: 0, recovered: false,
     };
     // The "recorded" frames: one pass of the core (as a live capture would have made them).
@@ -77,6 +85,13 @@ try {
       reprocess_ms: reprocessMs,
       reprocess_x_real_time: (durationS * 1000) / reprocessMs,
       reprocessed_frames: again.frameCount,
+      posed_frames: (() => {
+        const at = again.layout.pose_wxyz?.[0];
+        if (at === undefined) return 0;
+        let k = 0;
+        for (let f = 0; f < again.frameCount; f++) if (Number.isFinite(again.frames[f * again.layout.stride + at])) k++;
+        return k;
+      })(),
       memory_mb: { before_open: mem0, after_open: mem1, after_reprocess: mem2 },
       core: again.coreKind,
     };
