@@ -1,8 +1,9 @@
 // Browser bench of the live path (issue "Live capture"): the built app in headless
 // Chromium at 1280×720 plays the demo (six nodes, 100 Hz IMU, 25 Hz UWB rounds, through
 // the gateway link model) for `seconds` after a warm-up, and reads the app's own meters:
-// packet -> pose latency (notification arrival to its step's poses on the page), worker
-// time per frame, model frames missing, and the avatar's render-loop rate.
+// packet -> pose latency (a notification reaching the session to its step's poses back
+// on the page), worker time per frame, model frames missing, and the avatar's
+// render-loop rate; then the latency again with the avatar not drawn.
 // Prints one JSON line. `--write` also puts the figures into docs/results/performance.md.
 import { readFileSync, writeFileSync } from 'node:fs';
 import { cpus, loadavg } from 'node:os';
@@ -24,6 +25,14 @@ for (let s = 0; s < seconds; s++) {
 }
 const perf = await page.evaluate(() => window.uip.session.perf.snapshot());
 const renderer = await page.evaluate(() => window.uip.avatar.scene.lite ? 'software (lite)' : 'GPU');
+// The same with the avatar not drawn: the pipeline's own latency, without the page's
+// animation frames in the way of its messages.
+await page.evaluate(() => {
+  window.uip.avatar.stop();
+  window.uip.session.perf.reset();
+});
+await page.waitForTimeout(Math.min(seconds, 10) * 1000);
+const bare = await page.evaluate(() => window.uip.session.perf.snapshot());
 await browser.close();
 await server.close();
 fps.sort((a, b) => a - b);
@@ -35,6 +44,8 @@ const result = {
   model_ms_per_frame: +perf.modelMsPerFrame.toFixed(3),
   frames: perf.frames,
   frames_missing: perf.droppedFrames,
+  latency_median_ms_avatar_not_drawn: +bare.latencyMedianMs.toFixed(2),
+  latency_p95_ms_avatar_not_drawn: +bare.latencyP95Ms.toFixed(2),
   render_fps_median: fps[fps.length >> 1],
   render_fps_min: fps[0],
   renderer,
@@ -55,8 +66,9 @@ Demo stream, six nodes at 100 Hz, ${seconds} s after the warm-up.
 
 | figure | value | target |
 |---|---|---|
-| packet → pose latency, median | ${result.latency_median_ms} ms | ≤ 10 ms |
-| packet → pose latency, 95th percentile | ${result.latency_p95_ms} ms | |
+| packet → pose latency, median, avatar drawn | ${result.latency_median_ms} ms | ≤ 10 ms |
+| packet → pose latency, 95th percentile, avatar drawn | ${result.latency_p95_ms} ms | |
+| packet → pose latency, median (95 %), avatar not drawn | ${result.latency_median_ms_avatar_not_drawn} (${result.latency_p95_ms_avatar_not_drawn}) ms | |
 | fusion core per frame (worker), median | ${result.fusion_ms_per_frame} ms | |
 | pose model per frame (worker, onnxruntime-web wasm), median | ${result.model_ms_per_frame} ms | |
 | model frames received / missing | ${result.frames} / ${result.frames_missing} | |

@@ -85,6 +85,8 @@ export class CaptureSession {
   #transport: Transport | undefined;
   #unsubscribe: (() => void)[] = [];
   #pending: Notification[] = [];
+  /** When each pending notification reached the session (host clock): where latency starts. */
+  #pendingArrivals: number[] = [];
   /** Notifications from before a replay restarted: stepped through the old core first. */
   #beforeRestart: Notification[] | undefined;
   #timer: ReturnType<typeof setTimeout> | undefined;
@@ -157,6 +159,7 @@ export class CaptureSession {
     this.#unsubscribe = [
       transport.onNotification((n) => {
         this.#pending.push(n);
+        this.#pendingArrivals.push(this.#clock());
         this.received.emit(n);
         this.#kick();
       }),
@@ -186,6 +189,7 @@ export class CaptureSession {
     const t = this.#transport;
     this.#transport = undefined;
     this.#pending = [];
+    this.#pendingArrivals = [];
     this.#beforeRestart = undefined;
     this.#abort.abort();
     if (t) {
@@ -212,6 +216,7 @@ export class CaptureSession {
       // back, so the core starts afresh. What arrived before belongs to the old core.
       this.#beforeRestart = [...(this.#beforeRestart ?? []), ...this.#pending];
       this.#pending = [];
+      this.#pendingArrivals = [];
       this.received.emit('restarted');
     }
     const came_back = prev?.state === 'reconnecting' && e.state === 'connected';
@@ -233,11 +238,13 @@ export class CaptureSession {
     this.#timer = setTimeout(() => void this.#tick(), this.#tickMs);
   }
 
-  /** New data: step now unless a step is running (it picks the data up when done). */
+  /** New data: step now, in this task, unless a step is running (it picks the data up
+   * when done). Every hop through the page's task queue waits behind the avatar's
+   * animation frames, so the batch goes to the worker without one. */
   #kick() {
     if (this.#stepping || !this.#opened || this.#abort.signal.aborted) return;
     clearTimeout(this.#timer);
-    this.#timer = setTimeout(() => void this.#tick(), 0);
+    void this.#tick();
   }
 
   async #tick(): Promise<void> {
@@ -252,6 +259,8 @@ export class CaptureSession {
         this.#layout = (await this.#bridge.open(signal, this.#config, this.#openOptions)).layout;
         this.perf.restart();
       }
+      const arrivals = this.#pendingArrivals;
+      this.#pendingArrivals = [];
       const sent = this.#pending;
       const batch = packBatch(sent, this.#originMs);
       this.#pending = [];
@@ -267,7 +276,7 @@ export class CaptureSession {
       const { coreMs, modelMs, posedFrames } = result.timing;
       if (result.frameCount > 0 && (posedFrames > 0 || !this.#opened?.poseModel)) {
         const done = this.#clock();
-        for (const n of sent) this.perf.latencyMs.add(done - n.hostTimeMs);
+        for (const t of arrivals) this.perf.latencyMs.add(done - t);
         this.perf.coreMs.add(coreMs / result.frameCount);
         if (posedFrames > 0) this.perf.modelMs.add(modelMs / posedFrames);
       }

@@ -48,7 +48,7 @@ export class ReplayTransport implements Transport {
     if (!(this.#speed > 0 && Number.isFinite(this.#speed))) throw new RangeError('replay: speed must be > 0');
     this.#loop = opts.loop ?? false;
     this.#clock = opts.clock ?? hostNow;
-    this.#tickMs = opts.tickMs ?? 10;
+    this.#tickMs = opts.tickMs ?? 4;
     const last = this.#records[this.#records.length - 1]!.timeUs;
     const first = this.#records[0]!.timeUs;
     const gapUs = this.#records.length > 1 ? (last - first) / (this.#records.length - 1) : 10_000;

@@ -12,8 +12,8 @@ import { SMPL_JOINTS } from '../shared/smpl';
 
 export type Vec3 = [number, number, number];
 
-/** Drawing-buffer pixels in lite mode (≈ 640 × 360). */
-const LITE_PIXELS = 640 * 360;
+/** Drawing-buffer pixels in lite mode (≈ 480 × 270). */
+const LITE_PIXELS = 480 * 270;
 
 /** True when WebGL runs on a software rasteriser (SwiftShader, llvmpipe): a laptop
  * without a usable GPU, or headless Chromium. There the shadow pass and multisampling
