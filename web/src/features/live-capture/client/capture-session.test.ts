@@ -68,7 +68,9 @@ describe('CaptureSession', () => {
     t.notes.emit({ bytes: Uint8Array.of(8), hostTimeMs: 10_015 });
     now = 10_020;
     await wait(30);
-    expect(log).toContain('step 7@12,8@15');
+    // The first notification goes to the worker at once; the second, arriving while that
+    // step runs, goes in the next batch. Times are session-relative.
+    expect(log.slice(1, 3)).toEqual(['step 7@12', 'step 8@15']);
     expect(frames).toBeGreaterThan(0);
     expect(stats).toBeGreaterThan(0);
     await s.stop();
