@@ -157,12 +157,16 @@ def main(argv: list[str] | None = None) -> dict:
     src.add_argument("--runs", type=Path, default=REPO / "train/runs/full", help="training run dir with <model>/best.pt")
     src.add_argument("--model", type=Path, help="dir with exported <model>.onnx + .json (streamed with onnxruntime)")
     ap.add_argument("--shards", type=Path, default=REPO / "train/data/test", help="test split shards (or builder-perturbed ones)")
-    ap.add_argument("--models", default=",".join(KINDS), help="comma-separated model kinds")
+    ap.add_argument("--models", help="comma-separated model kinds (default: all three; with --model, those whose .onnx the dir holds)")
     ap.add_argument("--robustness", action="store_true", help="also the distance perturbations (noise, dropped rounds, missing node)")
     ap.add_argument("--max-clips", type=int, default=0, help="first N clips only (quick looks; 0: all)")
     ap.add_argument("--json", type=Path, help="write the results here")
     a = ap.parse_args(sys.argv[1:] if argv is None else argv)
 
+    if a.models is None:
+        a.models = ",".join(k for k in KINDS if not a.model or (a.model / f"{k}.onnx").is_file())
+        if not a.models:
+            raise SystemExit(f"{a.model}: no exported model ({', '.join(k + '.onnx' for k in KINDS)})")
     clips = load_split(a.shards, EVAL_KEYS)
     clips = clips[:a.max_clips] if a.max_clips else clips
     robust = robustness_inputs(clips) if a.robustness else {}

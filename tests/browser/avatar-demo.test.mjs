@@ -51,9 +51,9 @@ const truthAt = (k) => Array.from({ length: J }, (_, j) => Array.from(truth.suba
 test('demo: the avatar moves and follows the ground truth within the model test error', async () => {
   const page = await browser.newPage({ viewport: { width: 1280, height: 720 } });
   const errors = watchErrors(page);
-  await page.goto(server.url);
+  // The demo is the default source: opening the app starts it.
   const t0 = Date.now();
-  await page.click('#source-demo');
+  await page.goto(server.url);
   await until(page, () => (window.uip?.avatar.poses ?? 0) > 10, null, { timeout: 30_000, what: 'poses on the avatar' });
   const firstPoseS = (Date.now() - t0) / 1000;
   assert.match(await page.getByTestId('pose-model').textContent(), /Pose model: uip/);
@@ -99,7 +99,7 @@ test('demo: the avatar moves and follows the ground truth within the model test 
   const travel = horizontal(pelvisTrack.at(-1), pelvisTrack[0]);
   const truthTravel = horizontal(truthTrack.at(-1), truthTrack[0]);
   const swing = Math.max(...wristTrack.map((p) => p[2])) - Math.min(...wristTrack.map((p) => p[2]));
-  console.log(`first pose after ${firstPoseS.toFixed(1)} s; ${samples.length} samples; root-aligned joint error ${errCm.toFixed(1)} cm (model test error ${testError.toFixed(1)} cm); pelvis travel ${travel.toFixed(2)} m (truth ${truthTravel.toFixed(2)} m); left wrist swing ${(100 * swing).toFixed(0)} cm`);
+  console.log(`first pose ${firstPoseS.toFixed(1)} s after opening the page; ${samples.length} samples; root-aligned joint error ${errCm.toFixed(1)} cm (model test error ${testError.toFixed(1)} cm); pelvis travel ${travel.toFixed(2)} m (truth ${truthTravel.toFixed(2)} m); left wrist swing ${(100 * swing).toFixed(0)} cm`);
   assert.ok(errCm <= 1.5 * testError, `avatar is ${errCm.toFixed(1)} cm from the truth, model test error ${testError.toFixed(1)} cm`);
   assert.ok(travel > 0.25 * truthTravel, `the pelvis moved ${travel.toFixed(2)} m, the truth ${truthTravel.toFixed(2)} m`);
   assert.ok(swing > 0.05, `the left wrist swung only ${(100 * swing).toFixed(0)} cm`);

@@ -47,7 +47,7 @@ test('calibration: a step with moving nodes is refused and says why; still -> T-
   await installFakeBluetooth(context, { mode: 'gateway', stillAccCounts });
   const page = await context.newPage();
   const errors = watchErrors(page);
-  await page.goto(server.url);
+  await page.goto(`${server.url}?demo=0`);
   await page.click('#source-gateway');
   await until(page, () => document.querySelector('[data-testid=source-state]')?.dataset.kind === 'ble-gateway', null, { what: 'gateway connected' });
   const status = await recordStates(page, '[data-testid=calibration-status]', 'data-result');

@@ -120,7 +120,7 @@ test('adapter, discovery, chooser, GATT connect, command, packets and reconnect 
   await cdp.send('BluetoothEmulation.enable', { state: 'powered-on', leSupported: true });
   const peripherals = new EmulatedPeripherals(cdp);
   try {
-    await page.goto(server.url);
+    await page.goto(`${server.url}?demo=0`);
     assert.equal(await page.evaluate(() => navigator.bluetooth.getAvailability()), true, 'the emulated adapter is present');
     assert.equal(await page.getByTestId('ble-missing').isVisible(), false);
 

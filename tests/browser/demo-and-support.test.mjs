@@ -32,7 +32,7 @@ const packetsOf = (page, node) =>
 
 test('Web Bluetooth missing: explains, offers the demo, and the demo streams', async () => {
   const { page, context, errors } = await pageWithoutBluetooth({ width: 1280, height: 720 });
-  await page.goto(server.url);
+  await page.goto(`${server.url}?demo=0`);
   const notice = page.getByTestId('ble-missing');
   await notice.waitFor({ state: 'visible' });
   const text = await notice.textContent();
@@ -82,7 +82,7 @@ test('layout fits 1280×720 and a phone; controls are keyboard reachable', async
     { width: 390, height: 844 },
   ]) {
     const { page, context, errors } = await pageWithoutBluetooth(viewport);
-    await page.goto(server.url);
+    await page.goto(`${server.url}?demo=0`);
     await page.getByTestId('ble-missing').waitFor({ state: 'visible' });
     await page.click('#source-demo');
     await until(page, () => Number(document.querySelector('tr[data-node=head] [data-col=packets]')?.dataset.value) > 0, null, {

@@ -25,7 +25,7 @@ async function openApp(config) {
   await installFakeBluetooth(context, config);
   const page = await context.newPage();
   const errors = watchErrors(page);
-  await page.goto(server.url);
+  await page.goto(`${server.url}?demo=0`);
   return { page, context, errors };
 }
 

@@ -24,7 +24,7 @@ test('installable, and after one visit it starts and captures offline', async ()
   });
   const page = await context.newPage();
   const errors = watchErrors(page);
-  await page.goto(server.url);
+  await page.goto(`${server.url}?demo=0`);
   // The service worker installed (precached everything) and controls the page.
   await until(page, () => navigator.serviceWorker.controller !== null, null, { timeout: 30_000, what: 'service worker in control' });
   const cached = await page.evaluate(async () => {

@@ -45,7 +45,7 @@ const unit = (q) => {
 };
 
 test('a 30 s demo recording survives a reload mid-recording and is recovered with ≤ 1 s lost', async (t) => {
-  const { context, page } = await appPage(browser, server.url);
+  const { context, page } = await appPage(browser, `${server.url}?demo=0`);
   const errors = watchErrors(page);
   await page.click('#source-demo');
   await until(page, () => document.querySelector('[data-testid=source-state]')?.dataset.kind === 'demo', null, { what: 'demo running' });
@@ -105,7 +105,7 @@ test('a 30 s demo recording survives a reload mid-recording and is recovered wit
 });
 
 test('exports re-import: BVH and GLB through three.js loaders, the native file back into the app; .npz for numpy', async () => {
-  const { context, page } = await appPage(browser, server.url);
+  const { context, page } = await appPage(browser, `${server.url}?demo=0`);
   const errors = watchErrors(page);
   const id = await addPoseRecording(page);
   await page.locator(`li[data-id="${id}"]`).waitFor();
@@ -201,7 +201,7 @@ test('exports re-import: BVH and GLB through three.js loaders, the native file b
 });
 
 test('truncated and bit-flipped recordings are refused with a message naming the problem; the library is unharmed', async () => {
-  const { context, page } = await appPage(browser, server.url);
+  const { context, page } = await appPage(browser, `${server.url}?demo=0`);
   const errors = watchErrors(page);
   const id = await addPoseRecording(page, 'good one');
   await page.locator(`li[data-id="${id}"]`).waitFor();
@@ -233,7 +233,7 @@ test('truncated and bit-flipped recordings are refused with a message naming the
 });
 
 test('?session=<url> opens a recording read-only', async () => {
-  const { context, page } = await appPage(browser, server.url);
+  const { context, page } = await appPage(browser, `${server.url}?demo=0`);
   const id = await addPoseRecording(page, 'shared walk');
   await page.locator(`li[data-id="${id}"]`).waitFor();
   const native = (await exportRow(page, id, 'uiprec')).bytes;
@@ -285,7 +285,7 @@ function zipEntries(zip) {
 }
 
 test('a demo recording re-processes through a fresh core and is compared with what was recorded', async () => {
-  const { context, page } = await appPage(browser, server.url);
+  const { context, page } = await appPage(browser, `${server.url}?demo=0`);
   const errors = watchErrors(page);
   await page.click('#source-demo');
   await until(page, () => document.querySelector('[data-testid=source-state]')?.dataset.kind === 'demo', null, { what: 'demo running' });
@@ -332,7 +332,7 @@ test('a demo recording re-processes through a fresh core and is compared with wh
 });
 
 test('storage running low is warned about while recording; drag and drop imports; share falls back to a download', async () => {
-  const { context, page } = await appPage(browser, server.url);
+  const { context, page } = await appPage(browser, `${server.url}?demo=0`);
   const errors = watchErrors(page);
   // The browser's real estimate of what is left, against a threshold just above it (a
   // test profile has gigabytes free, and Chromium's quota override does not reach

@@ -39,7 +39,7 @@ test('every request is same-origin', async () => {
   page.on('request', (r) => events.push(r.url()));
   page.on('worker', (w) => events.push(w.url()));
 
-  await page.goto(server.url);
+  await page.goto(`${server.url}?demo=0`);
   await page.click('#source-demo');
   await until(page, () => Number(document.querySelector('tr[data-node=head] [data-col=packets]')?.dataset.value) > 0, null, {
     what: 'demo packets',

@@ -113,6 +113,12 @@ export function startApp(root: HTMLElement): void {
     }
   };
 
+  const startDemo = () =>
+    void run(async () => {
+      const [first] = await loadDemoIndex(baseUrl.href);
+      if (!first) throw new Error(t('source-demo-missing'));
+      return new DemoTransport(new URL(`demo/${first.file}`, baseUrl), parseRawStream, first);
+    });
   const source = new SourcePanel({
     gateway: () => void run(() => new WebBluetoothTransport({ mode: 'gateway' })),
     direct: () => void run(() => new WebBluetoothTransport({ mode: 'direct' })),
@@ -122,12 +128,7 @@ export function startApp(root: HTMLElement): void {
       source.showError(undefined);
       transport.addNode().catch((e: unknown) => source.showError(e instanceof Error ? e.message : String(e)));
     },
-    demo: () =>
-      void run(async () => {
-        const [first] = await loadDemoIndex(baseUrl.href);
-        if (!first) throw new Error(t('source-demo-missing'));
-        return new DemoTransport(new URL(`demo/${first.file}`, baseUrl), parseRawStream, first);
-      }),
+    demo: () => startDemo(),
     replay: (file) =>
       void run(async () => {
         const bytes = await maybeGunzip(new Uint8Array(await file.arrayBuffer()));
@@ -171,6 +172,10 @@ export function startApp(root: HTMLElement): void {
   void detectBleSupport().then((s) => source.setBleSupport(s));
   recordings.setSourceRunning(false);
   // ?session=<url of a .uiprec>: open it read-only (same origin, or a CORS-enabled URL).
-  const sessionParam = new URLSearchParams(location.search).get('session');
+  const params = new URLSearchParams(location.search);
+  const sessionParam = params.get('session');
   void recordings.init(sessionParam ? new URL(sessionParam, location.href).href : undefined);
+  // The demo is the default source: the avatar moves on opening, with no hardware.
+  // Connecting nodes (or opening a recording) replaces it; `?demo=0` starts with none.
+  if (!sessionParam && params.get('demo') !== '0') startDemo();
 }

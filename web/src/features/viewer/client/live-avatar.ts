@@ -75,6 +75,7 @@ export class LiveAvatar {
     this.#running = false;
     cancelAnimationFrame(this.#raf);
     this.#havePose = false;
+    this.poses = 0;
     this.drawnTimeS = this.poseTimeS = Number.NaN;
     this.#drawTimes.length = 0;
     this.scene.setRestPose();

@@ -37,6 +37,7 @@ export class ViewerPanel {
       setText(this.#model, t('viewer-model-none'));
       return;
     }
+    this.avatar.stop(); // a new session: rest pose until its first pose
     this.avatar.start();
     if (opened.poseModel) {
       const m = opened.poseModel;
