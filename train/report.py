@@ -44,7 +44,18 @@ def table(models: dict, key: str | None, with_trans: bool) -> list[str]:
     return lines
 
 
-def render(res: dict, onnx: dict | None, runs: Path) -> str:
+ANALYSIS_BEGIN, ANALYSIS_END = "<!-- analysis: written by hand, kept by train.report -->", "<!-- /analysis -->"
+
+
+def previous_analysis(path: Path) -> str:
+    """The hand-written discussion in the current page, so that re-rendering the tables keeps it."""
+    text = path.read_text() if path.is_file() else ""
+    if ANALYSIS_BEGIN not in text or ANALYSIS_END not in text:
+        return ""
+    return text.split(ANALYSIS_BEGIN, 1)[1].split(ANALYSIS_END, 1)[0].strip("\n")
+
+
+def render(res: dict, onnx: dict | None, runs: Path, out_path: Path) -> str:
     models = res["models"]
     out = ["# Pose model results", "",
            "Test split of `../shared/data/mocap` (`splits.json`: Bandai Namco dataset-1 and the CMU ASF/AMC subjects 01-03, "
@@ -53,9 +64,10 @@ def render(res: dict, onnx: dict | None, runs: Path) -> str:
            f"Runner: {res['runner']}. Convention: {res['convention']} (the reference evaluator's; metric definitions in "
            "`train/metrics.py`, after `../shared/reference.md`).", "",
            "Made by:", "",
-           "    python -m train.train --config train/configs/full.py --time_budget_min=40   # the three models",
-           "    python -m train.evaluate --runs train/runs/full --robustness --json docs/results/pose.json",
-           "    python -m train.report docs/results/pose.json", ""]
+           "    python -m train.train --config train/configs/full.py                    # the three models",
+           "    python -m train.evaluate --model public/models --models uip --robustness --json uip.json   # the shipped file",
+           "    python -m train.evaluate --runs train/runs/full --models imu_only,no_gcn --robustness --json baselines.json",
+           "    python -m train.report docs/results/pose.json --merge uip.json baselines.json", ""]
     out += ["## Overall (Table 2 style)", ""] + table(models, None, True) + [""]
     out += ["## Split by the clip's mean acceleration", "", "Mean |a| ≤ 1 m/s² (slow):", ""] + table(models, "acc_le_1", False)
     out += ["", "Mean |a| > 1 m/s² (fast):", ""] + table(models, "acc_gt_1", False) + [""]
@@ -89,6 +101,10 @@ def render(res: dict, onnx: dict | None, runs: Path) -> str:
                            f"{fmt(m['jitter_km_s3'], 3)} | {fmt(m.get('trans_err_2m_m'), 3)} |")
         out.append("")
 
+    analysis = previous_analysis(out_path)
+    if analysis:
+        out += [ANALYSIS_BEGIN, analysis, ANALYSIS_END, ""]
+
     if onnx and "uip" in onnx["models"] and "uip" in models:
         o, p = onnx["models"]["uip"], models["uip"]
         worst = max(abs(rel(o[k], p[k])) for k, _, _ in METRICS + TRANS)
@@ -104,6 +120,9 @@ def render(res: dict, onnx: dict | None, runs: Path) -> str:
         if f.is_file():
             w = json.loads(f.read_text())
             walls.append(f"| {NAMES[kind]} | {w['steps']:,} | {w['wall_s'] / 60:.1f} min | {w['s_per_step']:.2f} s | {w['device']}, {w['threads']} thread(s) |")
+        elif kind in models and models[kind].get("train"):
+            t = models[kind]["train"]  # an exported model evaluated without its run dir: what its sidecar records
+            walls.append(f"| {NAMES[kind]} | checkpoint of step {t['step']:,} (best validation loss {t['best_val_loss']:.4f}) | — | — | see the analysis |")
     if walls:
         out += ["## Training", "",
                 "One command trains all three on the same data and code paths (`train/train.py`), seed 1337, checkpoints and "
@@ -171,10 +190,11 @@ def main(argv=None):
         merged = {**parts[0], "models": {k: v for p in parts for k, v in p["models"].items()}}
         if any(p["clips"] != merged["clips"] or p["shards"] != merged["shards"] for p in parts):
             raise SystemExit("--merge: the files were evaluated on different shards")
+        merged["runner"] = "; ".join(f"{k}: {p['runner']} ({p['source']})" for p in parts for k in p["models"])
         a.results.write_text(json.dumps(merged, indent=1))
     res = json.loads(a.results.read_text())
     onnx = json.loads(a.onnx.read_text()) if a.onnx else None
-    a.out.write_text(render(res, onnx, a.runs) + "\n")
+    a.out.write_text(render(res, onnx, a.runs, a.out) + "\n")
     print(f"wrote {a.out}")
     sidecar = a.card.parent / "uip.json"
     if "uip" in res["models"] and sidecar.is_file():

@@ -17,7 +17,7 @@ const truthBytes = readFileSync(new URL(`demo/${demo.truth.file}`, PUBLIC));
 const truth = new Float32Array(truthBytes.buffer, truthBytes.byteOffset, truthBytes.byteLength / 4);
 const [truthFrames, J] = demo.truth.shape;
 /** Mean root-aligned position error of the shipped model on the test split, cm (docs/results/pose.json). */
-const testError = JSON.parse(readFileSync(process.env.UIP_POSE_JSON ?? new URL('../../docs/results/pose.json', import.meta.url))).models.uip.pos_err_cm;
+const testError = JSON.parse(readFileSync(new URL('../../docs/results/pose.json', import.meta.url))).models.uip.pos_err_cm;
 
 let server;
 let browser;

@@ -2,7 +2,9 @@
 // - the worker starts lazily, on the first call;
 // - every call takes an AbortSignal first; aborting terminates the worker (whatever it
 //   was doing is lost) and the call rejects with an AbortError;
-// - calls run one at a time, in order, through a promise queue;
+// - calls are posted at once and the worker runs them one at a time, in order (its
+//   `expose` chains them); the page does not wait for one answer before sending the
+//   next, because an answer reaches the page only between its animation frames;
 // - a worker-side error is thrown here again (same name, message and `code`);
 // - frames and notification batches move as transferable ArrayBuffers.
 // Unlike squoosh, there is no idle timeout: the worker holds the live session's state,
@@ -25,7 +27,6 @@ function abortError(signal: AbortSignal): unknown {
 export class PipelineBridge {
   #createWorker: () => Worker;
   #worker: Worker | undefined;
-  #queue: Promise<unknown> = Promise.resolve();
   #nextId = 1;
   #pending = new Map<number, { resolve(v: unknown): void; reject(e: unknown): void }>();
 
@@ -71,10 +72,7 @@ export class PipelineBridge {
   }
 
   #call<M extends Method>(signal: AbortSignal, method: M, args: Args<M>, transfer: Transferable[] = []): Promise<Result<M>> {
-    const run = () => this.#send(signal, method, args, transfer) as Promise<Result<M>>;
-    const result = this.#queue.then(run, run);
-    this.#queue = result.catch(() => undefined);
-    return result;
+    return this.#send(signal, method, args, transfer) as Promise<Result<M>>;
   }
 
   #send(signal: AbortSignal, method: string, args: unknown[], transfer: Transferable[]): Promise<unknown> {

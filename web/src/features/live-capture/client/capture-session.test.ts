@@ -68,13 +68,51 @@ describe('CaptureSession', () => {
     t.notes.emit({ bytes: Uint8Array.of(8), hostTimeMs: 10_015 });
     now = 10_020;
     await wait(30);
-    // The first notification goes to the worker at once; the second, arriving while that
-    // step runs, goes in the next batch. Times are session-relative.
+    // Each notification goes to the worker at once, the second without waiting for the
+    // first one's answer. Times are session-relative.
     expect(log.slice(1, 3)).toEqual(['step 7@12', 'step 8@15']);
     expect(frames).toBeGreaterThan(0);
     expect(stats).toBeGreaterThan(0);
     await s.stop();
     expect(t.connected).toBe(false);
+  });
+
+  it('posts new data while earlier steps are unanswered, at most four, and emits their frames in order', async () => {
+    const posted: number[] = [];
+    const answers: (() => void)[] = [];
+    const bridge: SessionBridge = {
+      ...fakeBridge([]),
+      step(_s, batch: NotificationBatch, nowMs) {
+        forEachInBatch(batch, (bytes) => posted.push(bytes[0]!));
+        return new Promise((resolve) =>
+          answers.push(() =>
+            resolve({ frames: new Float32Array([nowMs]), frameCount: 1, timing: { coreMs: 0, modelMs: 0, posedFrames: 0 } }),
+          ),
+        );
+      },
+    };
+    let now = 0;
+    const s = new CaptureSession(bridge, { tickMs: 1_000, clock: () => now });
+    const t = fakeTransport();
+    const frameTimes: number[] = [];
+    s.frames.on((f) => frameTimes.push(f.frames[0]!));
+    await s.start(t);
+    for (let i = 1; i <= 6; i++) {
+      now = i;
+      t.notes.emit({ bytes: Uint8Array.of(i), hostTimeMs: i });
+    }
+    // Four steps went out unanswered; the other two notifications wait for an answer.
+    expect(posted).toEqual([1, 2, 3, 4]);
+    answers.shift()!();
+    await wait(0);
+    expect(posted).toEqual([1, 2, 3, 4, 5, 6]);
+    while (answers.length) {
+      answers.shift()!();
+      await wait(0);
+    }
+    expect(frameTimes).toEqual([...frameTimes].sort((a, b) => a - b));
+    expect(frameTimes.length).toBe(5);
+    await s.stop();
   });
 
   it('reopens the core when a replay restarts, after stepping what came before', async () => {

@@ -60,6 +60,9 @@ export interface CalibrationEvent {
   result: CalibrationResult;
 }
 
+/** Steps the session posts ahead of the worker's answers (the worker runs them in order). */
+const MAX_IN_FLIGHT = 4;
+
 export class CaptureSession {
   readonly frames = new Emitter<FramesEvent>();
   /** Every notification as it arrives (what a recording stores), and `restarted` where a
@@ -90,8 +93,12 @@ export class CaptureSession {
   /** Notifications from before a replay restarted: stepped through the old core first. */
   #beforeRestart: Notification[] | undefined;
   #timer: ReturnType<typeof setTimeout> | undefined;
-  /** A step is running in the worker (new data waits for it, then goes at once). */
-  #stepping = false;
+  /** Steps posted to the worker and not answered yet. The worker runs them in order, so
+   * new data goes at once rather than after the previous answer, which reaches the page
+   * only between the avatar's animation frames (on software GL, most of a frame later). */
+  #inFlight = 0;
+  /** The core is being reopened after a replay restart: no step may go in between. */
+  #reopening = false;
   /** The stream's calibration window, run once the session clock has passed its end. */
   #calibrationDue: CalibrationWindow | undefined;
   #originMs = 0;
@@ -154,7 +161,8 @@ export class CaptureSession {
     this.#linkStatus.clear();
     this.#calibrationDue = undefined;
     this.#opened = undefined;
-    this.#stepping = false;
+    this.#inFlight = 0;
+    this.#reopening = false;
     this.perf.restart();
     this.#unsubscribe = [
       transport.onNotification((n) => {
@@ -238,26 +246,28 @@ export class CaptureSession {
     this.#timer = setTimeout(() => void this.#tick(), this.#tickMs);
   }
 
-  /** New data: step now, in this task, unless a step is running (it picks the data up
-   * when done). Every hop through the page's task queue waits behind the avatar's
-   * animation frames, so the batch goes to the worker without one. */
+  /** New data: step now, in this task, up to `MAX_IN_FLIGHT` steps ahead of the answers.
+   * Every hop through the page's task queue waits behind the avatar's animation frames,
+   * so the batch goes to the worker without one. */
   #kick() {
-    if (this.#stepping || !this.#opened || this.#abort.signal.aborted) return;
+    if (this.#inFlight >= MAX_IN_FLIGHT || this.#reopening || !this.#opened || this.#abort.signal.aborted) return;
     clearTimeout(this.#timer);
     void this.#tick();
   }
 
   async #tick(): Promise<void> {
     const signal = this.#abort.signal;
-    if (signal.aborted || this.#stepping) return;
-    this.#stepping = true;
+    if (signal.aborted || this.#reopening) return;
     try {
       if (this.#beforeRestart) {
+        if (this.#inFlight > 0) return; // the last answer to come back steps again
+        this.#reopening = true;
         const old = this.#beforeRestart;
         this.#beforeRestart = undefined;
         this.#emitFrames(await this.#bridge.step(signal, packBatch(old, this.#originMs), this.nowMs(), false));
         this.#layout = (await this.#bridge.open(signal, this.#config, this.#openOptions)).layout;
         this.perf.restart();
+        this.#reopening = false;
       }
       const arrivals = this.#pendingArrivals;
       this.#pendingArrivals = [];
@@ -266,11 +276,15 @@ export class CaptureSession {
       this.#pending = [];
       const now = this.nowMs();
       const wantStats = now - this.#lastStatsMs >= this.#statsEveryMs;
-      const result = await this.#bridge.step(signal, batch, now, wantStats);
-      if (signal.aborted) {
-        this.#stepping = false;
-        return;
+      if (wantStats) this.#lastStatsMs = now;
+      this.#inFlight++;
+      let result: StepResult;
+      try {
+        result = await this.#bridge.step(signal, batch, now, wantStats);
+      } finally {
+        this.#inFlight--;
       }
+      if (signal.aborted) return;
       // Latency counts steps that gave poses (or frames, when no model runs): before the
       // T-pose the model is idle and the step is the fusion core's alone.
       const { coreMs, modelMs, posedFrames } = result.timing;
@@ -281,16 +295,13 @@ export class CaptureSession {
         if (posedFrames > 0) this.perf.modelMs.add(modelMs / posedFrames);
       }
       this.#emitFrames(result);
-      if (result.stats) {
-        this.#lastStatsMs = now;
-        this.stats.emit(result.stats);
-      }
+      if (result.stats) this.stats.emit(result.stats);
       await this.#runDueCalibration(signal);
-      this.#stepping = false;
-      if (this.#pending.length > 0) this.#kick();
-      else this.#schedule();
+      if (signal.aborted) return;
+      if (this.#pending.length > 0 || this.#beforeRestart) this.#kick();
+      else if (this.#inFlight === 0) this.#schedule();
     } catch (e) {
-      this.#stepping = false;
+      this.#reopening = false;
       if (signal.aborted) return;
       const err = e instanceof Error ? e : new Error(String(e));
       await this.stop();
