@@ -9,6 +9,7 @@ import * as THREE from 'three';
 import { GLTFLoader } from 'three/examples/jsm/loaders/GLTFLoader.js';
 import { OrbitControls } from 'three/examples/jsm/controls/OrbitControls.js';
 import { SMPL_JOINTS } from '../shared/smpl';
+import { CpuSkinnedCopy } from './cpu-skin';
 
 export type Vec3 = [number, number, number];
 
@@ -44,6 +45,8 @@ export class AvatarScene {
   /** Software rendering: no shadow map, no multisampling, a blob shadow under the body. */
   readonly lite: boolean;
   readonly #renderer: THREE.WebGLRenderer;
+  /** Lite mode: the body skinned on the CPU and drawn as a static mesh. */
+  #cpuSkin: CpuSkinnedCopy | undefined;
   readonly #sun: THREE.DirectionalLight;
   readonly #blob: THREE.Mesh | undefined;
   readonly #resizeObserver: ResizeObserver;
@@ -130,6 +133,10 @@ export class AvatarScene {
       const old = this.mesh.material as THREE.MeshStandardMaterial;
       this.mesh.material = new THREE.MeshLambertMaterial({ color: old.color, map: old.map ?? null });
       old.dispose();
+      // And skinned on the CPU: software GL's vertex-shader skinning stalls the page (cpu-skin.ts).
+      this.#cpuSkin = new CpuSkinnedCopy(this.mesh);
+      this.mesh.parent!.add(this.#cpuSkin.mesh);
+      this.mesh.visible = false;
     }
     const byName = new Map(this.mesh.skeleton.bones.map((b) => [b.name, b]));
     this.bones = SMPL_JOINTS.map((name) => {
@@ -197,7 +204,12 @@ export class AvatarScene {
 
   /** Draws the scene now. */
   render(): void {
-    if (!this.#disposed) this.#renderer.render(this.scene, this.camera);
+    if (this.#disposed) return;
+    if (this.#cpuSkin) {
+      this.scene.updateMatrixWorld();
+      this.#cpuSkin.update();
+    }
+    this.#renderer.render(this.scene, this.camera);
   }
 
   /** Releases the renderer, controls, geometries, materials and textures. */
