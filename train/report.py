@@ -69,6 +69,10 @@ def render(res: dict, onnx: dict | None, runs: Path, out_path: Path) -> str:
            "    python -m train.evaluate --runs train/runs/full --models imu_only,no_gcn --robustness --json baselines.json",
            "    python -m train.report docs/results/pose.json --merge uip.json baselines.json", ""]
     out += ["## Overall (Table 2 style)", ""] + table(models, None, True) + [""]
+    gt = next(iter(models.values()))
+    if "jitter_gt_km_s3" in gt:
+        out += [f"The ground truth's own jitter (same joints, same formula): {gt['jitter_gt_km_s3']:.3f} km/s³ overall, "
+                f"{gt['acc_le_1']['jitter_gt_km_s3']:.3f} on the slow clips and {gt['acc_gt_1']['jitter_gt_km_s3']:.3f} on the fast ones.", ""]
     out += ["## Split by the clip's mean acceleration", "", "Mean |a| ≤ 1 m/s² (slow):", ""] + table(models, "acc_le_1", False)
     out += ["", "Mean |a| > 1 m/s² (fast):", ""] + table(models, "acc_gt_1", False) + [""]
 
@@ -105,6 +109,13 @@ def render(res: dict, onnx: dict | None, runs: Path, out_path: Path) -> str:
     if analysis:
         out += [ANALYSIS_BEGIN, analysis, ANALYSIS_END, ""]
 
+    if "uip" in models and models["uip"].get("train") and not onnx:
+        out += ["## The shipped ONNX file", "",
+                "UIP's rows above are `public/models/uip.onnx` itself, streamed through onnxruntime (8 frames per call, "
+                "state fed back, as the browser worker does):", "",
+                "    python -m train.evaluate --model public/models --json OUT.json", "",
+                "reproduces them (add `--robustness` for the perturbation rows). The export checks onnxruntime against "
+                "PyTorch on a train clip (< 1e-4 required; `npm test` repeats it on a tiny model).", ""]
     if onnx and "uip" in onnx["models"] and "uip" in models:
         o, p = onnx["models"]["uip"], models["uip"]
         worst = max(abs(rel(o[k], p[k])) for k, _, _ in METRICS + TRANS)
@@ -151,7 +162,10 @@ def render_card(res: dict, runs: Path, sidecar: dict) -> str:
         "| output | 24 SMPL-order local joint rotations (quaternions), pelvis position, foot contact probabilities |",
         f"| ONNX | opset {sidecar['opset']}, onnxruntime-web wasm backend in the app |",
         f"| training | `python -m train.train --config train/configs/full.py` ({w['steps']:,} steps, {w['wall_s'] / 60:.0f} min on "
-        f"a 2-core CPU, seed 1337) |" if w else "| training | `python -m train.train --config train/configs/full.py` |",
+        f"a 2-core CPU, seed 1337) |" if w else
+        f"| training | `python -m train.train --config train/configs/full.py` (seed 1337; this file is the best-validation "
+        f"checkpoint, step {sidecar['train']['step']:,}) |" if sidecar.get("train") else
+        "| training | `python -m train.train --config train/configs/full.py` |",
         f"| git | {sidecar.get('git')} |", "",
         "## Data and licence", "",
         "Trained on the **train split** of `../shared/data/mocap` (`splits.json`): Bandai Namco Research Motion "
@@ -169,7 +183,11 @@ def render_card(res: dict, runs: Path, sidecar: dict) -> str:
     ]
     if i:
         lines.append(f"| IMU only (baseline) | {i['sip_err_deg']:.2f} | {i['angle_err_deg']:.2f} | {i['pos_err_cm']:.2f} | {i['jitter_km_s3']:.3f} | {i['trans_err_2m_m']:.3f} |")
-    lines += ["", "## Limits", "",
+    lines += ["", "## Limits", ""]
+    if i and u["pos_err_cm"] >= i["pos_err_cm"]:
+        lines.append("- On this simulated test split it does **not** beat the IMU-only baseline (the distances add little "
+                     "where simulated orientations barely drift); `docs/results/pose.md` says by how much and why.")
+    lines += [
               "- Trained and tested on simulated sensors (real mocap, simulated IMU/UWB); not yet on real hardware.",
               "- The root translation drifts (see the translation errors); the pose is what this model is for.",
               "- One body model (the canonical CC0 body, scaled by height 1.5-2.0 m in training).", ""]
