@@ -59,10 +59,13 @@ test('demo: the avatar moves and follows the ground truth within the model test 
   assert.match(await page.getByTestId('pose-model').textContent(), /Pose model: uip/);
   assert.match(await page.getByTestId('calibration-auto').textContent(), /T-pose .*applied/);
 
-  // Sample what the avatar shows with the time of its pose, over one pass of the clip.
+  // Sample what the avatar shows with the time of its pose, over three passes of the clip
+  // (one pass is 2.9 s; a sample costs a page round trip, slow on a loaded machine).
   const samples = [];
   const clipS = truthFrames / demo.truth.fps;
-  while (samples.length < 400) {
+  let pass = 0;
+  let lastT = -Infinity;
+  while (pass < 3 && samples.length < 400) {
     const s = await page.evaluate((truthS) => {
       const { session, avatar } = window.uip;
       const originMs = performance.timeOrigin + performance.now() - session.nowMs();
@@ -70,25 +73,27 @@ test('demo: the avatar moves and follows the ground truth within the model test 
       const clipT = (avatar.drawnTimeS * 1000 + originMs - session.transport.hostTimeAt(truthS)) / 1000;
       return { clipT, joints: avatar.scene.joints() };
     }, demo.truth.first_frame_stream_s);
-    // One pass only: stop at the clip's end or when the loop starts over.
-    if (samples.length > 0 && (s.clipT >= clipS || s.clipT < samples.at(-1).clipT - 0.5)) break;
-    if (s.clipT >= 0 && s.clipT < clipS) samples.push(s);
-    await page.waitForTimeout(40);
+    // The loop started over (the demo replays its stream): the next pass.
+    if (s.clipT < lastT - 0.5) pass += 1;
+    lastT = s.clipT;
+    if (pass < 3 && s.clipT >= 0 && s.clipT < clipS) samples.push({ ...s, pass });
+    await page.waitForTimeout(20);
   }
-  assert.ok(samples.length >= 30, `only ${samples.length} samples inside the clip`);
+  assert.ok(samples.length >= 30, `only ${samples.length} samples inside the clip in three passes`);
 
   let sum = 0;
   let n = 0;
   const pelvisTrack = [];
   const truthTrack = [];
   const wristTrack = [];
-  for (const { clipT, joints } of samples) {
+  for (const { clipT, joints, pass } of samples) {
     const k = Math.round(clipT * demo.truth.fps);
     if (k < 0 || k >= truthFrames) continue;
     const a = rootAligned(joints);
     const b = rootAligned(truthAt(k));
     for (let j = 0; j < J; j++) sum += Math.hypot(...sub(a[j], b[j]));
     n += J;
+    if (pass !== samples[0].pass) continue; // travel and swing: within one pass
     pelvisTrack.push(joints[0]);
     truthTrack.push(truthAt(k)[0]);
     wristTrack.push(a[20]);
