@@ -59,6 +59,22 @@ test('demo: the avatar moves and follows the ground truth within the model test 
   assert.match(await page.getByTestId('pose-model').textContent(), /Pose model: uip/);
   assert.match(await page.getByTestId('calibration-auto').textContent(), /T-pose .*applied/);
 
+  // Smooth: poses come in bursts of several frames, but nearly every drawn frame shows a
+  // new one (showing only each burst's newest would change it on about one draw in four).
+  const shown = await page.evaluate(() => new Promise((resolve) => {
+    const seen = [];
+    const t0 = performance.now();
+    const tick = () => {
+      seen.push(window.uip.avatar.drawnTimeS);
+      if (performance.now() - t0 < 2000) requestAnimationFrame(tick);
+      else resolve(seen);
+    };
+    requestAnimationFrame(tick);
+  }));
+  const changed = shown.filter((v, i) => i > 0 && v !== shown[i - 1]).length / (shown.length - 1);
+  console.log(`${shown.length} draws in 2 s, ${(100 * changed).toFixed(0)} % showed a new pose`);
+  assert.ok(changed >= 0.7, `only ${(100 * changed).toFixed(0)} % of the drawn frames showed a new pose`);
+
   // Sample what the avatar shows with the time of its pose, over three passes of the clip
   // (one pass is 2.9 s; a sample costs a page round trip, slow on a loaded machine).
   const samples = [];
