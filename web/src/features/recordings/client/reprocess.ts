@@ -100,6 +100,13 @@ export async function reprocess(
   };
 }
 
+/** Median interval between consecutive times (ms), `fallback` with fewer than two. */
+function medianStep(times: Float64Array, fallback: number): number {
+  if (times.length < 2) return fallback;
+  const steps = Float64Array.from({ length: times.length - 1 }, (_, i) => times[i + 1]! - times[i]!).sort();
+  return steps[steps.length >> 1]!;
+}
+
 /** Per quantity both layouts carry: how far the re-processed frames are from the
  * recorded ones (frames paired by time on the recording clock). */
 export interface QuantityDiff {
@@ -123,12 +130,16 @@ export function compareFrames(
   };
   const ta = timesOf(a);
   const tb = timesOf(b);
-  // Pair each frame of a with the frame of b nearest in time (both sorted), within 5 ms.
+  // Pair each frame of a with the frame of b nearest in time (both sorted), within half a
+  // frame period. The two frame clocks need not be in phase: each core starts its clock at
+  // the first moment every node has data, and the live core had data before the recording
+  // began, so a fixed window narrower than half a period can miss every frame.
+  const halfPeriodMs = 0.5 * medianStep(tb.length > 1 ? tb : ta, 1000 / 60) + 1e-3;
   const pairs: [number, number][] = [];
   let j = 0;
   for (let i = 0; i < ta.length; i++) {
     while (j + 1 < tb.length && Math.abs(tb[j + 1]! - ta[i]!) <= Math.abs(tb[j]! - ta[i]!)) j++;
-    if (tb.length && Math.abs(tb[j]! - ta[i]!) <= 5) pairs.push([i, j]);
+    if (tb.length && Math.abs(tb[j]! - ta[i]!) <= halfPeriodMs) pairs.push([i, j]);
   }
   const names = Object.keys(a.layout).filter((k) => k !== 'time_s' && layoutRange(a.layout, k) && layoutRange(b.layout, k)?.[1] === layoutRange(a.layout, k)![1]);
   return names.map((name) => {
