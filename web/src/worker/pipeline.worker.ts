@@ -24,4 +24,5 @@ const api = createPipelineApi(
   },
 );
 
-expose(api);
+// The raw-stream codec is stateless: it need not wait for the session's calls.
+expose(api, undefined, ['parseRawStream', 'encodeRawStream']);

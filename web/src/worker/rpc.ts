@@ -4,12 +4,21 @@ import { transferablesOf, type RpcRequest, type RpcResponse } from '../shared/rp
 
 type Api = Record<string, (...args: never[]) => unknown>;
 
-export function expose(api: Api, scope: DedicatedWorkerGlobalScope = self as unknown as DedicatedWorkerGlobalScope): void {
-  // One request at a time, in order: the bridge queues too, this keeps it true anyway.
+/**
+ * Serves `api` to the page. Requests run one at a time, in order (the bridge posts them at
+ * once), except the methods named in `unordered`: those touch no session state and start
+ * as soon as they arrive, so that e.g. reading the demo's stream does not wait behind an
+ * `open` that is fetching the pose model.
+ */
+export function expose(
+  api: Api,
+  scope: DedicatedWorkerGlobalScope = self as unknown as DedicatedWorkerGlobalScope,
+  unordered: readonly string[] = [],
+): void {
   let chain: Promise<void> = Promise.resolve();
   scope.addEventListener('message', (event: MessageEvent<RpcRequest>) => {
     const { id, method, args } = event.data;
-    chain = chain.then(async () => {
+    const run = async () => {
       let response: RpcResponse;
       try {
         const fn = api[method];
@@ -21,6 +30,8 @@ export function expose(api: Api, scope: DedicatedWorkerGlobalScope = self as unk
         response = { id, ok: false, error: { name: err.name, message: err.message, code: (err as { code?: string }).code } };
       }
       scope.postMessage(response, transferablesOf(response.ok ? response.value : undefined));
-    });
+    };
+    if (unordered.includes(method)) void run();
+    else chain = chain.then(run);
   });
 }

@@ -77,3 +77,41 @@ describe('PipelineBridge', () => {
     bridge.terminate();
   });
 });
+
+describe('expose', () => {
+  it('runs calls in order, but an unordered (stateless) method at once, past a slow one', async () => {
+    const log: string[] = [];
+    let release!: () => void;
+    const api = {
+      async open() {
+        log.push('open starts');
+        await new Promise<void>((r) => (release = r));
+        log.push('open ends');
+        return 'opened';
+      },
+      async step() {
+        log.push('step');
+        return 'stepped';
+      },
+      async parse() {
+        log.push('parse');
+        return 'parsed';
+      },
+    };
+    const { port1, port2 } = new MessageChannel();
+    expose(api, port2 as unknown as DedicatedWorkerGlobalScope, ['parse']);
+    port1.start();
+    const answers: string[] = [];
+    port1.addEventListener('message', (e: MessageEvent) => answers.push(e.data.value));
+    for (const [id, method] of [[1, 'open'], [2, 'step'], [3, 'parse']] as const) port1.postMessage({ id, method, args: [] });
+    await new Promise((r) => setTimeout(r, 20));
+    expect(log).toEqual(['open starts', 'parse']);
+    expect(answers).toEqual(['parsed']);
+    release();
+    await new Promise((r) => setTimeout(r, 20));
+    expect(log).toEqual(['open starts', 'parse', 'open ends', 'step']);
+    expect(answers).toEqual(['parsed', 'opened', 'stepped']);
+    port1.close();
+    port2.close();
+  });
+});
