@@ -47,6 +47,8 @@ export class AvatarScene {
   readonly #renderer: THREE.WebGLRenderer;
   /** Lite mode: the body skinned on the CPU and drawn as a static mesh. */
   #cpuSkin: CpuSkinnedCopy | undefined;
+  /** The bones moved since the CPU skin was last computed. */
+  #poseChanged = true;
   readonly #sun: THREE.DirectionalLight;
   readonly #blob: THREE.Mesh | undefined;
   readonly #resizeObserver: ResizeObserver;
@@ -157,6 +159,7 @@ export class AvatarScene {
       b.quaternion.set(rotWxyz[k + 1]!, rotWxyz[k + 2]!, rotWxyz[k + 3]!, rotWxyz[k]!).normalize();
     });
     this.bones[0]?.position.set(root[rootOffset]!, root[rootOffset + 1]!, root[rootOffset + 2]!);
+    this.#poseChanged = true;
     if (this.#blob) this.#blob.position.set(root[rootOffset]!, 0.002, root[rootOffset + 2]!);
     if (this.followBody && this.bones[0]) this.follow(this.bones[0].position);
   }
@@ -167,6 +170,7 @@ export class AvatarScene {
       b.quaternion.identity();
       b.position.copy(this.restPositions[i]!);
     });
+    this.#poseChanged = true;
     if (this.restPositions[0]) this.follow(this.restPositions[0]);
   }
 
@@ -205,9 +209,11 @@ export class AvatarScene {
   /** Draws the scene now. */
   render(): void {
     if (this.#disposed) return;
-    if (this.#cpuSkin) {
+    // Re-skin only after the bones moved: most redraws (orbit, resize, no new pose) keep the pose.
+    if (this.#cpuSkin && this.#poseChanged) {
       this.scene.updateMatrixWorld();
       this.#cpuSkin.update();
+      this.#poseChanged = false;
     }
     this.#renderer.render(this.scene, this.camera);
   }

@@ -39,7 +39,7 @@ export class CpuSkinnedCopy {
     this.#nrm = new THREE.BufferAttribute(this.#restNrm.slice(), 3).setUsage(THREE.DynamicDrawUsage);
     geometry.setAttribute('position', this.#pos);
     geometry.setAttribute('normal', this.#nrm);
-    for (const name of ['uv']) if (g.getAttribute(name)) geometry.setAttribute(name, g.getAttribute(name));
+    if (g.getAttribute('uv')) geometry.setAttribute('uv', g.getAttribute('uv'));
     geometry.setIndex(g.getIndex());
     this.mesh = new THREE.Mesh(geometry, source.material);
     this.mesh.name = `${source.name} (cpu skinned)`;
