@@ -61,15 +61,25 @@ class ModelConfig:
 
 
 # --- rotations (torch, exportable to ONNX) -------------------------------------------------
+def cross(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """a x b over the last axis, written out: ONNX has no Cross op."""
+    return torch.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
+                        a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+                        a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], -1)
+
+
 def rot6d_to_rotmat(x: torch.Tensor) -> torch.Tensor:
-    """(..., 6) first two columns -> (..., 3, 3) rotation, by Gram-Schmidt."""
-    a1, a2 = x[..., 0:3], x[..., 3:6]
-    b1 = F.normalize(a1, dim=-1)
-    b2 = F.normalize(a2 - (b1 * a2).sum(-1, keepdim=True) * b1, dim=-1)
-    b3 = torch.stack([b1[..., 1] * b2[..., 2] - b1[..., 2] * b2[..., 1],  # b1 x b2, written out
-                      b1[..., 2] * b2[..., 0] - b1[..., 0] * b2[..., 2],  # (Cross has no ONNX op)
-                      b1[..., 0] * b2[..., 1] - b1[..., 1] * b2[..., 0]], -1)
-    return torch.stack([b1, b2, b3], -1)  # columns
+    """(..., 6) first two columns -> (..., 3, 3) rotation, by Gram-Schmidt.
+
+    The projection runs twice ("twice is enough", Kahan-Parlett): when a1 and a2 are nearly
+    parallel, one pass leaves b2 off orthogonal by the rounding of a small difference, which
+    normalising amplifies (an untrained net gave 1e-5 errors in float32); the second pass
+    brings that to float precision and is a no-op otherwise."""
+    b1 = F.normalize(x[..., 0:3], dim=-1)
+    b2 = x[..., 3:6]
+    for _ in range(2):
+        b2 = F.normalize(b2 - (b1 * b2).sum(-1, keepdim=True) * b1, dim=-1)
+    return torch.stack([b1, b2, cross(b1, b2)], -1)  # columns
 
 
 def rotmat_to_quat_wxyz(m: torch.Tensor) -> torch.Tensor:

@@ -19,6 +19,7 @@ def as_input(clip, frames=None):
 
 @pytest.mark.parametrize("kind", KINDS)
 def test_output_and_state_shapes(kind):
+    torch.manual_seed(0)
     model = UIPModel(ModelConfig(kind=kind)).eval()  # real sizes
     x = torch.randn(2, 5, 87)
     with torch.no_grad():
@@ -140,6 +141,17 @@ def test_rotation_conversions_match_numpy_including_half_turns():
     assert same.max() < 1e-9
     six = torch.tensor(m[..., :, :2].transpose(0, 2, 1).reshape(-1, 6))  # first two columns
     assert np.abs(rot6d_to_rotmat(six).numpy() - m).max() < 1e-9
+
+
+def test_rot6d_is_orthonormal_in_float32_for_nearly_parallel_columns():
+    # An untrained net's two columns can be a hair from parallel; one Gram-Schmidt pass
+    # then left b1.b2 ~ 1e-5 in float32 (CI failed on it) and the rotation improper.
+    torch.manual_seed(0)
+    a1 = torch.randn(4096, 3)
+    a2 = a1 + 1e-3 * torch.randn(4096, 3)  # ~0.06 degrees apart
+    r = rot6d_to_rotmat(torch.cat([a1, a2], -1))
+    assert float((r.transpose(-1, -2) @ r - torch.eye(3)).abs().max()) < 1e-6
+    assert float((torch.linalg.det(r) - 1).abs().max()) < 1e-6
 
 
 def test_distance_aware_loss_is_zero_for_exact_positions():
