@@ -10,6 +10,7 @@ import { GLTFLoader } from 'three/examples/jsm/loaders/GLTFLoader.js';
 import { OrbitControls } from 'three/examples/jsm/controls/OrbitControls.js';
 import { SMPL_JOINTS } from '../shared/smpl';
 import { CpuSkinnedCopy } from './cpu-skin';
+import { simplifiedGeometry } from './lite-body';
 
 export type Vec3 = [number, number, number];
 
@@ -42,7 +43,8 @@ export class AvatarScene {
   /** Rest position of each bone relative to its parent, metres. */
   restPositions: THREE.Vector3[] = [];
   mesh: THREE.SkinnedMesh | null = null;
-  /** Software rendering: no shadow map, no multisampling, a blob shadow under the body. */
+  /** Software rendering: no shadow map, no multisampling, a blob shadow under the body,
+   * a body with a quarter of the triangles skinned on the CPU, at most LITE_PIXELS drawn. */
   readonly lite: boolean;
   readonly #renderer: THREE.WebGLRenderer;
   /** Lite mode: the body skinned on the CPU and drawn as a static mesh. */
@@ -135,7 +137,12 @@ export class AvatarScene {
       const old = this.mesh.material as THREE.MeshStandardMaterial;
       this.mesh.material = new THREE.MeshLambertMaterial({ color: old.color, map: old.map ?? null });
       old.dispose();
-      // And skinned on the CPU: software GL's vertex-shader skinning stalls the page (cpu-skin.ts).
+      // A quarter of the triangles (lite-body.ts), skinned on the CPU: software GL's
+      // vertex-shader skinning stalls the page (cpu-skin.ts).
+      const full = this.mesh.geometry;
+      this.mesh.geometry = await simplifiedGeometry(full);
+      full.dispose();
+      if (this.#disposed) return;
       this.#cpuSkin = new CpuSkinnedCopy(this.mesh);
       this.mesh.parent!.add(this.#cpuSkin.mesh);
       this.mesh.visible = false;
