@@ -24,7 +24,7 @@ for (let s = 0; s < seconds; s++) {
   fps.push(await page.evaluate(() => window.uip.avatar.fps));
 }
 const perf = await page.evaluate(() => window.uip.session.perf.snapshot());
-const renderer = await page.evaluate(() => window.uip.avatar.scene.lite ? 'software (lite)' : 'GPU');
+const renderer = await page.evaluate(() => window.uip.avatar.lite ? 'software (lite)' : 'GPU');
 // The same with the avatar not drawn: the pipeline's own latency, without the page's
 // animation frames in the way of its messages.
 await page.evaluate(() => {
@@ -40,6 +40,7 @@ const result = {
   seconds,
   latency_median_ms: +perf.latencyMedianMs.toFixed(2),
   latency_p95_ms: +perf.latencyP95Ms.toFixed(2),
+  latency_parts_median_ms: Object.fromEntries(Object.entries(perf.latencyPartsMs).map(([k, v]) => [k, +v.toFixed(2)])),
   fusion_ms_per_frame: +perf.coreMsPerFrame.toFixed(3),
   model_ms_per_frame: +perf.modelMsPerFrame.toFixed(3),
   frames: perf.frames,

@@ -61,18 +61,14 @@ test('demo: the avatar moves and follows the ground truth within the model test 
 
   // Smooth: poses come in bursts of several frames, but nearly every drawn frame shows a
   // new one (showing only each burst's newest would change it on about one draw in four).
-  const shown = await page.evaluate(() => new Promise((resolve) => {
-    const seen = [];
-    const t0 = performance.now();
-    const tick = () => {
-      seen.push(window.uip.avatar.drawnTimeS);
-      if (performance.now() - t0 < 2000) requestAnimationFrame(tick);
-      else resolve(seen);
-    };
-    requestAnimationFrame(tick);
-  }));
-  const changed = shown.filter((v, i) => i > 0 && v !== shown[i - 1]).length / (shown.length - 1);
-  console.log(`${shown.length} draws in 2 s, ${(100 * changed).toFixed(0)} % showed a new pose`);
+  // The render loop (in the avatar worker) counts its last second of draws.
+  const shares = [];
+  for (let k = 0; k < 4; k++) {
+    await page.waitForTimeout(500);
+    shares.push(await page.evaluate(() => ({ share: window.uip.avatar.newPoseShare, fps: window.uip.avatar.fps })));
+  }
+  const changed = shares.reduce((a, s) => a + s.share, 0) / shares.length;
+  console.log(`draws per second ${shares.map((s) => s.fps).join(', ')}; ${(100 * changed).toFixed(0)} % showed a new pose (mean of 4 one-second windows)`);
   assert.ok(changed >= 0.7, `only ${(100 * changed).toFixed(0)} % of the drawn frames showed a new pose`);
 
   // Sample what the avatar shows with the time of its pose, over three passes of the clip
@@ -82,12 +78,13 @@ test('demo: the avatar moves and follows the ground truth within the model test 
   let pass = 0;
   let lastT = -Infinity;
   while (pass < 3 && samples.length < 400) {
-    const s = await page.evaluate((truthS) => {
+    const s = await page.evaluate(async (truthS) => {
       const { session, avatar } = window.uip;
+      const { drawnTimeS, joints } = await avatar.sample();
       const originMs = performance.timeOrigin + performance.now() - session.nowMs();
       // Stream time of the pose on show, relative to the clip's first truth frame.
-      const clipT = (avatar.drawnTimeS * 1000 + originMs - session.transport.hostTimeAt(truthS)) / 1000;
-      return { clipT, joints: avatar.scene.joints() };
+      const clipT = (drawnTimeS * 1000 + originMs - session.transport.hostTimeAt(truthS)) / 1000;
+      return { clipT, joints };
     }, demo.truth.first_frame_stream_s);
     // The loop started over (the demo replays its stream): the next pass.
     if (s.clipT < lastT - 0.5) pass += 1;
@@ -130,4 +127,54 @@ test('demo: the avatar moves and follows the ground truth within the model test 
     await page.screenshot({ path: fileURLToPath(new URL('../../docs/images/app-demo.png', import.meta.url)) });
   }
   await page.close();
+});
+
+test('orbit camera: the avatar worker takes the page\'s drag and wheel; follow off holds the view', async () => {
+  const page = await browser.newPage({ viewport: { width: 1280, height: 720 } });
+  const errors = watchErrors(page);
+  await page.goto(server.url);
+  await until(page, () => (window.uip?.avatar.poses ?? 0) > 10, null, { timeout: 30_000, what: 'poses on the avatar' });
+  assert.equal(await page.evaluate(() => window.uip.avatar.offscreen), true, 'Chromium draws the avatar in its worker');
+  const camera = async () => (await page.evaluate(() => window.uip.avatar.sample())).camera;
+  await page.uncheck('#viewer-follow');
+  await page.waitForTimeout(300);
+  const c0 = await camera();
+  await page.waitForTimeout(500);
+  const still = await camera();
+  assert.ok(Math.hypot(...sub(still, c0)) < 1e-6, `follow off, yet the camera moved ${Math.hypot(...sub(still, c0)).toFixed(3)} m`);
+  // A horizontal drag turns the camera about the vertical axis: same height, new place.
+  const box = await page.getByTestId('avatar-stage').boundingBox();
+  const [x, y] = [box.x + box.width / 2, box.y + box.height / 2];
+  await page.mouse.move(x, y);
+  await page.mouse.down();
+  for (let k = 1; k <= 10; k++) await page.mouse.move(x + 25 * k, y);
+  await page.mouse.up();
+  await page.waitForTimeout(200);
+  const c1 = await camera();
+  const moved = Math.hypot(c1[0] - c0[0], c1[2] - c0[2]);
+  console.log(`drag 250 px: camera moved ${moved.toFixed(2)} m around the body, height ${c0[1].toFixed(2)} -> ${c1[1].toFixed(2)} m`);
+  assert.ok(moved > 0.3, `a 250 px drag moved the camera only ${moved.toFixed(2)} m`);
+  assert.ok(Math.abs(c1[1] - c0[1]) < 0.05, 'a horizontal drag changed the camera height');
+  // The wheel zooms in: the camera comes closer to the orbit target (0.9 m above the ground).
+  await page.mouse.wheel(0, -400);
+  await page.waitForTimeout(200);
+  const c2 = await camera();
+  assert.ok(Math.abs(c2[1] - 0.9) < Math.abs(c1[1] - 0.9) - 0.02, `wheel: camera height ${c1[1].toFixed(2)} -> ${c2[1].toFixed(2)} m, not closer to the target`);
+  assert.deepEqual(errors, []);
+  await page.close();
+});
+
+test('without OffscreenCanvas the same render loop runs on the page', async () => {
+  const context = await browser.newContext({ viewport: { width: 1280, height: 720 } });
+  await context.addInitScript(() => delete HTMLCanvasElement.prototype.transferControlToOffscreen);
+  const page = await context.newPage();
+  const errors = watchErrors(page);
+  await page.goto(server.url);
+  await until(page, () => (window.uip?.avatar.poses ?? 0) > 10, null, { timeout: 30_000, what: 'poses on the avatar' });
+  const s = await page.evaluate(async () => ({ offscreen: window.uip.avatar.offscreen, ...(await window.uip.avatar.sample()) }));
+  assert.equal(s.offscreen, false);
+  assert.equal(s.joints.length, 24);
+  assert.ok(Number.isFinite(s.drawnTimeS), 'a pose on show');
+  assert.deepEqual(errors, []);
+  await context.close();
 });

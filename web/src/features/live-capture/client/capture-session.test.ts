@@ -39,7 +39,7 @@ function fakeBridge(log: string[]) {
         frames: new Float32Array([nowMs / 1000]),
         frameCount: 1,
         stats: wantStats ? { nodes: [], pairs: [], decode_errors: {} } : undefined,
-        timing: { coreMs: 0, modelMs: 0, posedFrames: 0 },
+        timing: { coreMs: 0, modelMs: 0, posedFrames: 0, startMs: nowMs, endMs: nowMs },
       };
     },
     async calibrate(_s, step) {
@@ -86,7 +86,7 @@ describe('CaptureSession', () => {
         forEachInBatch(batch, (bytes) => posted.push(bytes[0]!));
         return new Promise((resolve) =>
           answers.push(() =>
-            resolve({ frames: new Float32Array([nowMs]), frameCount: 1, timing: { coreMs: 0, modelMs: 0, posedFrames: 0 } }),
+            resolve({ frames: new Float32Array([nowMs]), frameCount: 1, timing: { coreMs: 0, modelMs: 0, posedFrames: 0, startMs: nowMs, endMs: nowMs } }),
           ),
         );
       },

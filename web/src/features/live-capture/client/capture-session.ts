@@ -290,7 +290,13 @@ export class CaptureSession {
       const { coreMs, modelMs, posedFrames } = result.timing;
       if (result.frameCount > 0 && (posedFrames > 0 || !this.#opened?.poseModel)) {
         const done = this.#clock();
-        for (const t of arrivals) this.perf.latencyMs.add(done - t);
+        const { startMs, endMs } = result.timing;
+        for (const t of arrivals) {
+          this.perf.latencyMs.add(done - t);
+          this.perf.toWorkerMs.add(startMs - t);
+        }
+        this.perf.inWorkerMs.add(endMs - startMs);
+        this.perf.backToPageMs.add(done - endMs);
         this.perf.coreMs.add(coreMs / result.frameCount);
         if (posedFrames > 0) this.perf.modelMs.add(modelMs / posedFrames);
       }

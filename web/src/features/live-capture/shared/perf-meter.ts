@@ -39,6 +39,10 @@ export interface PerfSnapshot {
   /** Arrival of a notification -> its step's frames (and poses) back on the page, ms. */
   latencyMedianMs: number;
   latencyP95Ms: number;
+  /** The latency's parts (medians, ms): arrival -> the worker starting the step (the
+   * session's post and the worker's queue), the step itself, and its end -> the page
+   * taking the answer (the page's queue, behind its animation frames). */
+  latencyPartsMs: { toWorker: number; inWorker: number; backToPage: number };
   /** Worker time per emitted frame: fusion core and pose model, ms (median). */
   coreMsPerFrame: number;
   modelMsPerFrame: number;
@@ -49,6 +53,9 @@ export interface PerfSnapshot {
 
 export class PipelinePerf {
   readonly latencyMs = new RollingSamples();
+  readonly toWorkerMs = new RollingSamples();
+  readonly inWorkerMs = new RollingSamples();
+  readonly backToPageMs = new RollingSamples();
   readonly coreMs = new RollingSamples(300);
   readonly modelMs = new RollingSamples(300);
   frames = 0;
@@ -66,6 +73,9 @@ export class PipelinePerf {
   /** Forgets every figure (a bench starts measuring after its warm-up). */
   reset(): void {
     this.latencyMs.clear();
+    this.toWorkerMs.clear();
+    this.inWorkerMs.clear();
+    this.backToPageMs.clear();
     this.coreMs.clear();
     this.modelMs.clear();
     this.frames = 0;
@@ -82,6 +92,11 @@ export class PipelinePerf {
     return {
       latencyMedianMs: this.latencyMs.quantile(0.5),
       latencyP95Ms: this.latencyMs.quantile(0.95),
+      latencyPartsMs: {
+        toWorker: this.toWorkerMs.quantile(0.5),
+        inWorker: this.inWorkerMs.quantile(0.5),
+        backToPage: this.backToPageMs.quantile(0.5),
+      },
       coreMsPerFrame: this.coreMs.quantile(0.5),
       modelMsPerFrame: this.modelMs.quantile(0.5),
       frames: this.frames,

@@ -20,8 +20,9 @@ export interface StepResult {
   /** Present when asked for. */
   stats?: PipelineStats;
   /** Worker time spent in this step, ms: the fusion core and the pose model, and the
-   * frames the model posed. */
-  timing: { coreMs: number; modelMs: number; posedFrames: number };
+   * frames the model posed; when the step began and ended on the shared host clock
+   * (`hostNow`), which splits the latency into the trip there, the work, the trip back. */
+  timing: { coreMs: number; modelMs: number; posedFrames: number; startMs: number; endMs: number };
 }
 
 /** Loads the pose model at a base URL (`<url>.onnx` + `<url>.json`). */
@@ -162,7 +163,9 @@ export function createPipelineApi(loadModule: () => Promise<CoreModule & Partial
       if (s.pose && count > 0) ({ frames, posed: posedFrames } = await runPose(s, frames, count));
       const t2 = performance.now();
       const stats = wantStats ? (JSON.parse(core.statsJson(nowMs)) as PipelineStats) : undefined;
-      return { frames, frameCount: count, stats, timing: { coreMs: t1 - t0, modelMs: t2 - t1, posedFrames } };
+      const { timeOrigin } = performance;
+      const timing = { coreMs: t1 - t0, modelMs: t2 - t1, posedFrames, startMs: timeOrigin + t0, endMs: timeOrigin + t2 };
+      return { frames, frameCount: count, stats, timing };
     },
 
     /** Runs one calibration step over [startMs, endMs] (session clock). A refusal is a

@@ -69,7 +69,7 @@ export class PoseCompareView {
     // The stages must be in the document to have a size: build the scenes on the next frame.
     requestAnimationFrame(() => {
       for (const stage of stages) {
-        const scene = new AvatarScene(stage);
+        const scene = AvatarScene.inElement(stage);
         this.#scenes.push(scene);
         void scene.loadBody(avatarUrl);
       }

@@ -1,6 +1,8 @@
 // The avatar on its stage: public/avatar/body.glb (24 SMPL-named bones) over a ground
 // grid with a shadow, lit, with an orbit camera that can follow the body. Shared by the
-// live view (LiveAvatar) and the clip viewer page (ClipViewer).
+// live view (drawn in a worker, viewer/worker/avatar-host.ts) and the clip viewer page
+// (ClipViewer, on the page). No DOM: it draws into an HTML or an offscreen canvas and
+// takes its pointer events from the element or a proxy of it (element-proxy.ts).
 //
 // The avatar's rest pose is the T-pose with every joint frame equal to the world axes,
 // so a local joint rotation (SMPL sense) is the bone's quaternion as it is, and the root
@@ -17,11 +19,22 @@ export type Vec3 = [number, number, number];
 /** Drawing-buffer pixels in lite mode (≈ 480 × 270). */
 const LITE_PIXELS = 480 * 270;
 
+/** A 2D canvas or a GL probe, on the page or in a worker. */
+function scratchCanvas(size: number): OffscreenCanvas | HTMLCanvasElement {
+  if (typeof OffscreenCanvas !== 'undefined') return new OffscreenCanvas(size, size);
+  const c = document.createElement('canvas');
+  c.width = c.height = size;
+  return c;
+}
+
+/** What OrbitControls listens to: the canvas element, or its proxy in a worker. */
+export type PointerSource = HTMLElement;
+
 /** True when WebGL runs on a software rasteriser (SwiftShader, llvmpipe): a laptop
  * without a usable GPU, or headless Chromium. There the shadow pass and multisampling
  * cost more than the whole body, so the scene draws a soft blob shadow instead. */
 export function softwareRenderer(): boolean {
-  const gl = document.createElement('canvas').getContext('webgl2');
+  const gl = scratchCanvas(1).getContext('webgl2') as WebGL2RenderingContext | null;
   if (!gl) return true;
   const info = gl.getExtension('WEBGL_debug_renderer_info');
   const name = String(info ? gl.getParameter(info.UNMASKED_RENDERER_WEBGL) : gl.getParameter(gl.RENDERER));
@@ -30,8 +43,8 @@ export function softwareRenderer(): boolean {
 }
 
 export class AvatarScene {
-  /** Canvas the scene is drawn into (size follows its container, CSS pixels). */
-  readonly canvas: HTMLCanvasElement;
+  /** Canvas the scene is drawn into. */
+  readonly canvas: HTMLCanvasElement | OffscreenCanvas;
   readonly scene = new THREE.Scene();
   /** Perspective camera: 45° vertical field of view, near 0.05 m, far 100 m. */
   readonly camera = new THREE.PerspectiveCamera(45, 1, 0.05, 100);
@@ -53,23 +66,40 @@ export class AvatarScene {
   #poseChanged = true;
   readonly #sun: THREE.DirectionalLight;
   readonly #blob: THREE.Mesh | undefined;
-  readonly #resizeObserver: ResizeObserver;
+  /** Undoes what `inElement` set up on the page. */
+  #detach: () => void = () => {};
   #disposed = false;
 
-  /** `preserveDrawingBuffer`: keep the last frame readable (the viewer page's pixel tests). */
-  constructor(private readonly container: HTMLElement, opts: { lite?: boolean; preserveDrawingBuffer?: boolean } = {}) {
+  /** A scene drawn into a canvas appended to `container`, sized with it. `preserveDrawingBuffer`:
+   * keep the last frame readable (the viewer page's pixel tests). */
+  static inElement(container: HTMLElement, opts: { lite?: boolean; preserveDrawingBuffer?: boolean } = {}): AvatarScene {
+    const canvas = document.createElement('canvas');
+    container.appendChild(canvas);
+    const scene = new AvatarScene(canvas, canvas, opts);
+    const resize = () => scene.setSize(container.clientWidth, container.clientHeight, window.devicePixelRatio);
+    const observer = new ResizeObserver(resize);
+    observer.observe(container);
+    resize();
+    scene.#detach = () => {
+      observer.disconnect();
+      canvas.remove();
+    };
+    return scene;
+  }
+
+  /** Draws into `canvas`; the orbit camera follows `pointers` (the canvas, or its proxy). */
+  constructor(canvas: HTMLCanvasElement | OffscreenCanvas, pointers: PointerSource, opts: { lite?: boolean; preserveDrawingBuffer?: boolean } = {}) {
     this.lite = opts.lite ?? softwareRenderer();
     this.#renderer = new THREE.WebGLRenderer({
+      canvas,
       antialias: !this.lite,
       powerPreference: 'high-performance',
       preserveDrawingBuffer: opts.preserveDrawingBuffer ?? false,
     });
-    this.#renderer.setPixelRatio(this.lite ? 1 : Math.min(window.devicePixelRatio, 2));
     this.#renderer.outputColorSpace = THREE.SRGBColorSpace;
     this.#renderer.shadowMap.enabled = !this.lite;
     this.#renderer.shadowMap.type = THREE.PCFShadowMap;
-    this.canvas = this.#renderer.domElement;
-    container.appendChild(this.canvas);
+    this.canvas = canvas;
 
     this.scene.background = new THREE.Color(0x1f2430);
     this.scene.add(new THREE.HemisphereLight(0xffffff, 0x445066, 1.6));
@@ -89,9 +119,8 @@ export class AvatarScene {
     if (!this.lite) this.scene.add(ground);
     else {
       // Blob shadow: a radial gradient disc under the pelvis.
-      const c = document.createElement('canvas');
-      c.width = c.height = 64;
-      const g = c.getContext('2d')!;
+      const c = scratchCanvas(64);
+      const g = c.getContext('2d') as CanvasRenderingContext2D | OffscreenCanvasRenderingContext2D;
       const grad = g.createRadialGradient(32, 32, 0, 32, 32, 32);
       grad.addColorStop(0, 'rgba(0,0,0,0.45)');
       grad.addColorStop(1, 'rgba(0,0,0,0)');
@@ -107,15 +136,11 @@ export class AvatarScene {
     }
 
     this.camera.position.set(2.2, 1.5, 3.2);
-    this.controls = new OrbitControls(this.camera, this.canvas);
+    this.controls = new OrbitControls(this.camera, pointers);
     this.controls.target.set(0, 0.9, 0);
     this.controls.enableDamping = false;
     this.controls.addEventListener('change', () => this.render());
     this.controls.update();
-
-    this.#resizeObserver = new ResizeObserver(() => this.#resize());
-    this.#resizeObserver.observe(container);
-    this.#resize();
   }
 
   /** Loads the body into the scene (rest pose). */
@@ -229,7 +254,6 @@ export class AvatarScene {
   dispose(): void {
     if (this.#disposed) return;
     this.#disposed = true;
-    this.#resizeObserver.disconnect();
     this.controls.dispose();
     this.scene.traverse((o) => {
       const m = o as THREE.Mesh;
@@ -242,15 +266,16 @@ export class AvatarScene {
     });
     this.mesh?.skeleton.dispose();
     this.#renderer.dispose();
-    this.canvas.remove();
+    this.#detach();
   }
 
-  #resize(): void {
-    const w = Math.max(1, this.container.clientWidth);
-    const h = Math.max(1, this.container.clientHeight);
+  /** The drawing's size in CSS pixels and the display's device pixel ratio; draws. */
+  setSize(cssWidth: number, cssHeight: number, devicePixelRatio: number): void {
+    const w = Math.max(1, cssWidth);
+    const h = Math.max(1, cssHeight);
     // A software rasteriser's cost is its pixel count: draw at most LITE_PIXELS and let
     // the browser scale the canvas up.
-    if (this.lite) this.#renderer.setPixelRatio(Math.min(1, Math.sqrt(LITE_PIXELS / (w * h))));
+    this.#renderer.setPixelRatio(this.lite ? Math.min(1, Math.sqrt(LITE_PIXELS / (w * h))) : Math.min(devicePixelRatio, 2));
     this.#renderer.setSize(w, h, false);
     this.camera.aspect = w / h;
     this.camera.updateProjectionMatrix();

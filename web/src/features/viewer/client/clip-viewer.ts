@@ -32,8 +32,8 @@ export class ClipViewer {
   private disposed = false;
 
   constructor(container: HTMLElement) {
-    this.avatar = new AvatarScene(container, { preserveDrawingBuffer: true });
-    this.canvas = this.avatar.canvas;
+    this.avatar = AvatarScene.inElement(container, { preserveDrawingBuffer: true });
+    this.canvas = this.avatar.canvas as HTMLCanvasElement; // inElement draws into a page canvas
     const scene = this.avatar.scene;
     const boxGeometry = new THREE.BoxGeometry(0.06, 0.04, 0.06);
     const boxMaterial = new THREE.MeshStandardMaterial({ color: 0x38bdf8, roughness: 0.5, depthTest: false, transparent: true });

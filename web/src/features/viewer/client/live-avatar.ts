@@ -1,107 +1,181 @@
-// The live view: the avatar (AvatarScene) posed by the pipeline worker's pose frames,
-// drawn on every animation frame while a session runs. Counts its own frame rate for the
-// debug panel and the browser bench.
-//
-// Poses arrive in bursts: a 60 Hz frame is due only once every node has sent samples past
-// it, and nodes send their IMU samples in batches, so a step brings several frames at once
-// (about 4 every 70 ms from the demo's gateway link). Showing only the newest of each burst
-// would move the body at the burst rate; instead the frames queue and each animation frame
-// shows the next one, skipping ahead when the queue grows past `MAX_BEHIND` frames (a slow
-// renderer, a burst after a gap) so the body never falls more than that behind.
+// The live view on the page: a canvas whose drawing runs in the avatar worker
+// (worker/avatar-host.ts, through an OffscreenCanvas), so that the page's main thread
+// stays free for the pipeline's answers. This side forwards what the worker cannot see:
+// the stage's size, pointer and wheel events for the orbit camera, and the pose frames of
+// each step; it keeps the loop's figures (poses shown, frame rate) for the debug panel,
+// the tests and the bench. Where a browser has no OffscreenCanvas the same host draws on
+// the page.
 import type { FramesEvent } from '../../live-capture/client/capture-session';
 import { layoutRange } from '../../live-capture/shared/pipeline-config';
-import { AvatarScene } from './avatar-scene';
+import { POSE_STRIDE, type AvatarSample, type FromAvatar, type PointerFields, type StageSize, type ToAvatar } from '../shared/avatar-messages';
+import { AvatarHost } from '../worker/avatar-host';
 
-/** Frames the shown pose may lag the newest one before the queue skips ahead (100 ms at 60 Hz). */
-const MAX_BEHIND = 6;
-/** Queue bound while nothing draws (a hidden tab has no animation frames). */
-const MAX_QUEUED = 120;
-const POSE_LEN = 96 + 3;
+const FORWARDED = ['pointerdown', 'pointermove', 'pointerup', 'pointercancel', 'wheel', 'contextmenu'] as const;
 
 export class LiveAvatar {
-  readonly scene: AvatarScene;
-  /** Pose frames shown so far. */
+  /** Pose frames shown since the last start (from the render loop, a few times a second). */
   poses = 0;
-  /** Time of the newest pose received, s (session clock); NaN before the first. */
-  poseTimeS = Number.NaN;
-  /** Time of the pose the body shows now (last drawn), s (session clock). */
+  /** Time of the pose on show, s (session clock); NaN before the first. */
   drawnTimeS = Number.NaN;
-  /** Pose frames received and not shown yet, oldest first: 96 rotation + 3 root values and the time. */
-  readonly #queue: { pose: Float32Array; timeS: number }[] = [];
-  /** Spent queue entries, reused. */
-  readonly #spare: Float32Array[] = [];
-  #raf = 0;
-  #running = false;
-  /** Animation-frame timestamps of the last second, for the frame rate. */
-  readonly #drawTimes: number[] = [];
+  /** Frames drawn over the last second (the render loop's rate). */
+  fps = 0;
+  /** Share of the last second's drawn frames that showed a new pose, 0-1. */
+  newPoseShare = Number.NaN;
+  /** Software rendering (lite scene): known once the body has loaded. */
+  lite = false;
+  /** The render loop draws in a worker (false: on the page, no OffscreenCanvas here). */
+  readonly offscreen: boolean;
+  readonly #canvas: HTMLCanvasElement;
+  readonly #send: (msg: ToAvatar, transfer?: Transferable[]) => void;
+  #generation = 0;
+  #nextSample = 1;
+  readonly #samples = new Map<number, (s: AvatarSample) => void>();
+  #loaded: { resolve(): void; reject(e: Error): void } | undefined;
 
-  constructor(container: HTMLElement) {
-    this.scene = new AvatarScene(container);
+  constructor(private readonly container: HTMLElement) {
+    this.#canvas = document.createElement('canvas');
+    this.#canvas.style.touchAction = 'none';
+    container.appendChild(this.#canvas);
+    this.offscreen = typeof this.#canvas.transferControlToOffscreen === 'function' && typeof Worker !== 'undefined';
+    if (this.offscreen) {
+      const worker = new Worker(new URL('../../../worker/avatar.worker.ts', import.meta.url), { type: 'module', name: 'avatar' });
+      worker.addEventListener('message', (e: MessageEvent<FromAvatar>) => this.#receive(e.data));
+      worker.addEventListener('error', (e: ErrorEvent) => {
+        e.preventDefault();
+        this.#receive({ type: 'failed', message: `avatar worker failed: ${e.message || 'could not start'}` });
+      });
+      this.#send = (msg, transfer = []) => worker.postMessage(msg, transfer);
+      this.#forwardPointers();
+    } else {
+      const host = new AvatarHost((msg) => this.#receive(msg));
+      this.#send = (msg) => void host.handle(msg, this.#canvas);
+    }
+    new ResizeObserver(() => this.#send({ type: 'resize', size: this.#size() })).observe(container);
   }
 
+  /** Loads the body (public/avatar/body.glb) into the scene; resolves once it is on show. */
   load(glbUrl: string): Promise<void> {
-    return this.scene.loadBody(glbUrl);
+    return new Promise((resolve, reject) => {
+      this.#loaded = { resolve, reject };
+      const canvas = this.offscreen ? this.#canvas.transferControlToOffscreen() : this.#canvas;
+      this.#send({ type: 'init', canvas, glbUrl, size: this.#size() }, this.offscreen ? [canvas as OffscreenCanvas] : []);
+    });
   }
 
-  /** Queues every frame of a batch that carries a pose; frames without one are skipped. */
+  /** Keep the orbit target over the pelvis as the body moves. */
+  set followBody(on: boolean) {
+    this.#send({ type: 'follow', on });
+  }
+
+  /** Sends every frame of a batch that carries a pose to the render loop; frames without one are skipped. */
   onFrames(e: FramesEvent): void {
     const rot = layoutRange(e.layout, 'pose_wxyz');
     const root = layoutRange(e.layout, 'root_m');
     const time = layoutRange(e.layout, 'time_s')?.[0] ?? (typeof e.layout.time_s === 'number' ? e.layout.time_s : 0);
     if (!rot || !root) return;
+    const poses = new Float32Array(e.count * POSE_STRIDE);
+    let n = 0;
     for (let k = 0; k < e.count; k++) {
       const base = k * e.layout.stride;
       if (!Number.isFinite(e.frames[base + rot[0]]!) || !Number.isFinite(e.frames[base + root[0]]!)) continue;
-      const pose = this.#spare.pop() ?? new Float32Array(POSE_LEN);
-      pose.set(e.frames.subarray(base + rot[0], base + rot[0] + 96), 0);
-      pose.set(e.frames.subarray(base + root[0], base + root[0] + 3), 96);
-      this.poseTimeS = e.frames[base + time]!;
-      this.#queue.push({ pose, timeS: this.poseTimeS });
+      const at = n * POSE_STRIDE;
+      poses.set(e.frames.subarray(base + rot[0], base + rot[0] + 96), at);
+      poses.set(e.frames.subarray(base + root[0], base + root[0] + 3), at + 96);
+      poses[at + 99] = e.frames[base + time]!;
+      n += 1;
     }
-    while (this.#queue.length > MAX_QUEUED) this.#spare.push(this.#queue.shift()!.pose);
-  }
-
-  /** Pose frames waiting to be shown. */
-  get queued(): number {
-    return this.#queue.length;
+    if (n === 0) return;
+    const sent = n === e.count ? poses : poses.slice(0, n * POSE_STRIDE);
+    this.#send({ type: 'poses', poses: sent }, [sent.buffer]);
   }
 
   /** Draws on every animation frame until `stop`. */
   start(): void {
-    if (this.#running) return;
-    this.#running = true;
-    const draw = (t: number) => {
-      if (!this.#running) return;
-      while (this.#queue.length > MAX_BEHIND) this.#spare.push(this.#queue.shift()!.pose);
-      const next = this.#queue.shift();
-      if (next) {
-        this.scene.setPose(next.pose, 0, next.pose, 96);
-        this.drawnTimeS = next.timeS;
-        this.poses += 1;
-        this.#spare.push(next.pose);
-      }
-      this.scene.render();
-      this.#drawTimes.push(t);
-      while (this.#drawTimes.length > 0 && this.#drawTimes[0]! < t - 1000) this.#drawTimes.shift();
-      this.#raf = requestAnimationFrame(draw);
-    };
-    this.#raf = requestAnimationFrame(draw);
+    this.#send({ type: 'start' });
   }
 
   /** Stops drawing and shows the rest pose. */
   stop(): void {
-    this.#running = false;
-    cancelAnimationFrame(this.#raf);
-    for (const q of this.#queue.splice(0)) this.#spare.push(q.pose);
+    this.#generation += 1;
     this.poses = 0;
-    this.drawnTimeS = this.poseTimeS = Number.NaN;
-    this.#drawTimes.length = 0;
-    this.scene.setRestPose();
-    this.scene.render();
+    this.fps = 0;
+    this.drawnTimeS = Number.NaN;
+    this.newPoseShare = Number.NaN;
+    this.#send({ type: 'stop', generation: this.#generation });
   }
 
-  /** Frames drawn over the last second (the render loop's rate). */
-  get fps(): number {
-    return this.#drawTimes.length;
+  /** The joints on show (SMPL order, world metres), the time of their pose and the camera's position, read from the render loop. */
+  sample(): Promise<AvatarSample> {
+    const id = this.#nextSample++;
+    return new Promise((resolve) => {
+      this.#samples.set(id, resolve);
+      this.#send({ type: 'sample', id });
+    });
+  }
+
+  #receive(msg: FromAvatar): void {
+    switch (msg.type) {
+      case 'loaded':
+        this.lite = msg.lite;
+        this.#loaded?.resolve();
+        break;
+      case 'failed':
+        this.#loaded?.reject(new Error(msg.message));
+        break;
+      case 'status':
+        if (msg.generation !== this.#generation) return; // from before the last stop
+        ({ poses: this.poses, drawnTimeS: this.drawnTimeS, fps: this.fps, newPoseShare: this.newPoseShare, lite: this.lite } = msg);
+        break;
+      case 'sample':
+        this.#samples.get(msg.id)?.({ drawnTimeS: msg.drawnTimeS, joints: msg.joints, camera: msg.camera });
+        this.#samples.delete(msg.id);
+        break;
+    }
+  }
+
+  #size(): StageSize {
+    const r = this.container.getBoundingClientRect();
+    return { width: this.container.clientWidth, height: this.container.clientHeight, left: r.left, top: r.top, devicePixelRatio: window.devicePixelRatio };
+  }
+
+  /** Pointer and wheel events on the canvas go to the worker's orbit controls. */
+  #forwardPointers(): void {
+    const c = this.#canvas;
+    let captured = false;
+    for (const type of FORWARDED) {
+      c.addEventListener(
+        type,
+        (e) => {
+          const p = e as PointerEvent & WheelEvent;
+          if (type === 'wheel' || type === 'contextmenu') e.preventDefault();
+          if (type === 'pointerdown') {
+            c.setPointerCapture(p.pointerId);
+            captured = true;
+          }
+          if (type === 'pointermove' && !captured) return; // the controls listen to moves only while dragging
+          if (type === 'pointerup' || type === 'pointercancel') captured = false;
+          // Refresh the offset the controls use for zoom-to-cursor (the page may have scrolled).
+          if (type === 'pointerdown' || type === 'wheel') this.#send({ type: 'resize', size: this.#size() });
+          const event: PointerFields = {
+            type,
+            pointerId: p.pointerId ?? 0,
+            pointerType: p.pointerType ?? 'mouse',
+            button: p.button ?? 0,
+            clientX: p.clientX,
+            clientY: p.clientY,
+            pageX: p.pageX,
+            pageY: p.pageY,
+            deltaX: p.deltaX ?? 0,
+            deltaY: p.deltaY ?? 0,
+            deltaMode: p.deltaMode ?? 0,
+            ctrlKey: p.ctrlKey,
+            metaKey: p.metaKey,
+            shiftKey: p.shiftKey,
+          };
+          this.#send({ type: 'pointer', event });
+        },
+        { passive: type !== 'wheel' && type !== 'contextmenu' },
+      );
+    }
   }
 }

@@ -14,7 +14,7 @@ export class ViewerPanel {
 
   constructor(glbUrl: string) {
     const follow = h('input', { type: 'checkbox', id: 'viewer-follow', checked: true });
-    follow.addEventListener('change', () => (this.avatar.scene.followBody = follow.checked));
+    follow.addEventListener('change', () => (this.avatar.followBody = follow.checked));
     this.el = h(
       'section',
       { class: 'panel viewer', 'aria-labelledby': 'viewer-heading' },
