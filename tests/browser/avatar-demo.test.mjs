@@ -7,9 +7,8 @@
 import assert from 'node:assert/strict';
 import { readFileSync } from 'node:fs';
 import { fileURLToPath } from 'node:url';
-import { after, before, test } from 'node:test';
-import { launch, until, watchErrors } from './support/browser.mjs';
-import { serveDist } from './support/server.mjs';
+import { test } from 'node:test';
+import { until, useApp, watchErrors } from './support/browser.mjs';
 
 const PUBLIC = new URL('../../public/', import.meta.url);
 const demo = JSON.parse(readFileSync(new URL('demo/index.json', PUBLIC))).streams[0];
@@ -19,16 +18,7 @@ const [truthFrames, J] = demo.truth.shape;
 /** Mean root-aligned position error of the shipped model on the test split, cm (docs/results/pose.json). */
 const testError = JSON.parse(readFileSync(new URL('../../docs/results/pose.json', import.meta.url))).models.uip.pos_err_cm;
 
-let server;
-let browser;
-before(async () => {
-  server = await serveDist();
-  browser = await launch({ bluetooth: false });
-});
-after(async () => {
-  await browser?.close();
-  await server?.close();
-});
+const app = useApp({ bluetooth: false });
 
 const sub = (a, b) => [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
 const dot = (a, b) => a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
@@ -49,11 +39,11 @@ function rootAligned(joints) {
 const truthAt = (k) => Array.from({ length: J }, (_, j) => Array.from(truth.subarray((k * J + j) * 3, (k * J + j) * 3 + 3)));
 
 test('demo: the avatar moves and follows the ground truth within the model test error', async () => {
-  const page = await browser.newPage({ viewport: { width: 1280, height: 720 } });
+  const page = await app.browser.newPage({ viewport: { width: 1280, height: 720 } });
   const errors = watchErrors(page);
   // The demo is the default source: opening the app starts it.
   const t0 = Date.now();
-  await page.goto(server.url);
+  await page.goto(app.server.url);
   await until(page, () => (window.uip?.avatar.poses ?? 0) > 10, null, { timeout: 30_000, what: 'poses on the avatar' });
   const firstPoseS = (Date.now() - t0) / 1000;
   assert.match(await page.getByTestId('pose-model').textContent(), /Pose model: uip/);
@@ -130,9 +120,9 @@ test('demo: the avatar moves and follows the ground truth within the model test 
 });
 
 test('orbit camera: the avatar worker takes the page\'s drag and wheel; follow off holds the view', async () => {
-  const page = await browser.newPage({ viewport: { width: 1280, height: 720 } });
+  const page = await app.browser.newPage({ viewport: { width: 1280, height: 720 } });
   const errors = watchErrors(page);
-  await page.goto(server.url);
+  await page.goto(app.server.url);
   await until(page, () => (window.uip?.avatar.poses ?? 0) > 10, null, { timeout: 30_000, what: 'poses on the avatar' });
   assert.equal(await page.evaluate(() => window.uip.avatar.offscreen), true, 'Chromium draws the avatar in its worker');
   const camera = async () => (await page.evaluate(() => window.uip.avatar.sample())).camera;
@@ -165,11 +155,11 @@ test('orbit camera: the avatar worker takes the page\'s drag and wheel; follow o
 });
 
 test('without OffscreenCanvas the same render loop runs on the page', async () => {
-  const context = await browser.newContext({ viewport: { width: 1280, height: 720 } });
+  const context = await app.browser.newContext({ viewport: { width: 1280, height: 720 } });
   await context.addInitScript(() => delete HTMLCanvasElement.prototype.transferControlToOffscreen);
   const page = await context.newPage();
   const errors = watchErrors(page);
-  await page.goto(server.url);
+  await page.goto(app.server.url);
   await until(page, () => (window.uip?.avatar.poses ?? 0) > 10, null, { timeout: 30_000, what: 'poses on the avatar' });
   const s = await page.evaluate(async () => ({ offscreen: window.uip.avatar.offscreen, ...(await window.uip.avatar.sample()) }));
   assert.equal(s.offscreen, false);

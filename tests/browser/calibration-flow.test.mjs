@@ -6,10 +6,9 @@
 // starts posing the avatar.
 import assert from 'node:assert/strict';
 import { readFileSync } from 'node:fs';
-import { after, before, test } from 'node:test';
-import { launch, recordStates, until, watchErrors } from './support/browser.mjs';
+import { test } from 'node:test';
+import { recordStates, until, useApp, watchErrors } from './support/browser.mjs';
 import { installFakeBluetooth } from './support/fake-page.mjs';
-import { serveDist } from './support/server.mjs';
 
 const body = JSON.parse(readFileSync(new URL('../../core-rs/crates/uip-body/data/body.json', import.meta.url)));
 const COUNTS_PER_G = 2048; // ±16 g range, 16-bit
@@ -31,23 +30,14 @@ const stillAccCounts = Object.fromEntries(
   body.sensors.map((s) => [s.sensor, rotateInverse(s.rotation_xyzw, [0, COUNTS_PER_G, 0])]),
 );
 
-let server;
-let browser;
-before(async () => {
-  server = await serveDist();
-  browser = await launch();
-});
-after(async () => {
-  await browser?.close();
-  await server?.close();
-});
+const app = useApp();
 
 test('calibration: a step with moving nodes is refused and says why; still -> T-pose -> heading then applies', async () => {
-  const context = await browser.newContext({ viewport: { width: 1280, height: 720 } });
+  const context = await app.browser.newContext({ viewport: { width: 1280, height: 720 } });
   await installFakeBluetooth(context, { mode: 'gateway', stillAccCounts });
   const page = await context.newPage();
   const errors = watchErrors(page);
-  await page.goto(`${server.url}?demo=0`);
+  await page.goto(`${app.server.url}?demo=0`);
   await page.click('#source-gateway');
   await until(page, () => document.querySelector('[data-testid=source-state]')?.dataset.kind === 'ble-gateway', null, { what: 'gateway connected' });
   const status = await recordStates(page, '[data-testid=calibration-status]', 'data-result');

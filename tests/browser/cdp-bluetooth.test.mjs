@@ -11,10 +11,9 @@
 // the app listens to, which carries real packets through the app's notification path.
 import assert from 'node:assert/strict';
 import { readFileSync } from 'node:fs';
-import { after, before, test } from 'node:test';
+import { test } from 'node:test';
 import { loadEncodePackets } from '../support/wasm-packets.mjs';
-import { launch, recordStates, until, watchErrors } from './support/browser.mjs';
-import { serveDist } from './support/server.mjs';
+import { recordStates, until, useApp, watchErrors } from './support/browser.mjs';
 
 const SERVICE = '752f0001-e205-4f95-959b-f08186f1b9c5';
 const PACKETS = '752f0002-e205-4f95-959b-f08186f1b9c5';
@@ -25,16 +24,7 @@ const GATEWAY = { address: '0A:00:00:00:00:05', name: 'UIP-pelvis' };
 const ADVERTISER = { address: '0A:00:00:00:00:04', name: 'UIP-head' };
 const STRANGER = { address: '0B:00:00:00:00:01', name: 'HR-strap' };
 
-let server;
-let browser;
-before(async () => {
-  server = await serveDist();
-  browser = await launch();
-});
-after(async () => {
-  await browser?.close();
-  await server?.close();
-});
+const app = useApp();
 
 /** Plays the peripherals' side of GATT over a browser-level CDP session. */
 class EmulatedPeripherals {
@@ -111,16 +101,16 @@ async function answerChooser(page, pick) {
 }
 
 test('adapter, discovery, chooser, GATT connect, command, packets and reconnect via CDP BluetoothEmulation', async () => {
-  const context = await browser.newContext();
+  const context = await app.browser.newContext();
   const page = await context.newPage();
   const errors = watchErrors(page);
-  const cdp = await browser.newBrowserCDPSession();
+  const cdp = await app.browser.newBrowserCDPSession();
   // The spec's "simulate adapter" replaces any previous one: disable first.
   await cdp.send('BluetoothEmulation.disable');
   await cdp.send('BluetoothEmulation.enable', { state: 'powered-on', leSupported: true });
   const peripherals = new EmulatedPeripherals(cdp);
   try {
-    await page.goto(`${server.url}?demo=0`);
+    await page.goto(`${app.server.url}?demo=0`);
     assert.equal(await page.evaluate(() => navigator.bluetooth.getAvailability()), true, 'the emulated adapter is present');
     assert.equal(await page.getByTestId('ble-missing').isVisible(), false);
 

@@ -2,24 +2,14 @@
 // streams through the worker into the status panel. Also: the layout holds at 1280×720
 // and on a phone, and the controls are keyboard reachable.
 import assert from 'node:assert/strict';
-import { after, before, test } from 'node:test';
-import { launch, until, watchErrors } from './support/browser.mjs';
-import { serveDist } from './support/server.mjs';
+import { test } from 'node:test';
+import { until, useApp, watchErrors } from './support/browser.mjs';
 
-let server;
-let browser;
-before(async () => {
-  server = await serveDist();
-  browser = await launch({ bluetooth: false });
-});
-after(async () => {
-  await browser?.close();
-  await server?.close();
-});
+const app = useApp({ bluetooth: false });
 
 /** A page where `navigator.bluetooth` does not exist, whatever the build's flags. */
 async function pageWithoutBluetooth(viewport) {
-  const context = await browser.newContext({ viewport });
+  const context = await app.browser.newContext({ viewport });
   await context.addInitScript(() => {
     delete Navigator.prototype.bluetooth;
   });
@@ -32,7 +22,7 @@ const packetsOf = (page, node) =>
 
 test('Web Bluetooth missing: explains, offers the demo, and the demo streams', async () => {
   const { page, context, errors } = await pageWithoutBluetooth({ width: 1280, height: 720 });
-  await page.goto(`${server.url}?demo=0`);
+  await page.goto(`${app.server.url}?demo=0`);
   const notice = page.getByTestId('ble-missing');
   await notice.waitFor({ state: 'visible' });
   const text = await notice.textContent();
@@ -82,7 +72,7 @@ test('layout fits 1280×720 and a phone; controls are keyboard reachable', async
     { width: 390, height: 844 },
   ]) {
     const { page, context, errors } = await pageWithoutBluetooth(viewport);
-    await page.goto(`${server.url}?demo=0`);
+    await page.goto(`${app.server.url}?demo=0`);
     await page.getByTestId('ble-missing').waitFor({ state: 'visible' });
     await page.click('#source-demo');
     await until(page, () => Number(document.querySelector('tr[data-node=head] [data-col=packets]')?.dataset.value) > 0, null, {

@@ -2,30 +2,20 @@
 // nodes stream real wire-format packets: the status panel counts every packet per node,
 // shows loss, and shows a dropped link reconnecting by itself.
 import assert from 'node:assert/strict';
-import { after, before, test } from 'node:test';
-import { launch, recordStates, until, watchErrors } from './support/browser.mjs';
+import { test } from 'node:test';
+import { recordStates, until, useApp, watchErrors } from './support/browser.mjs';
 import { installFakeBluetooth } from './support/fake-page.mjs';
-import { serveDist } from './support/server.mjs';
 
 const NODES = ['left_wrist', 'right_wrist', 'left_knee', 'right_knee', 'head', 'pelvis'];
 
-let server;
-let browser;
-before(async () => {
-  server = await serveDist();
-  browser = await launch();
-});
-after(async () => {
-  await browser?.close();
-  await server?.close();
-});
+const app = useApp();
 
 async function openApp(config) {
-  const context = await browser.newContext({ viewport: { width: 1280, height: 720 } });
+  const context = await app.browser.newContext({ viewport: { width: 1280, height: 720 } });
   await installFakeBluetooth(context, config);
   const page = await context.newPage();
   const errors = watchErrors(page);
-  await page.goto(`${server.url}?demo=0`);
+  await page.goto(`${app.server.url}?demo=0`);
   return { page, context, errors };
 }
 

@@ -2,29 +2,19 @@
 // records with the network cut (Playwright offline mode, and the server stopped), still
 // cross-origin isolated.
 import assert from 'node:assert/strict';
-import { after, before, test } from 'node:test';
-import { launch, until, watchErrors } from './support/browser.mjs';
-import { serveDist } from './support/server.mjs';
+import { test } from 'node:test';
+import { until, useApp, watchErrors } from './support/browser.mjs';
 
-let server;
-let browser;
-before(async () => {
-  server = await serveDist();
-  browser = await launch({ bluetooth: false });
-});
-after(async () => {
-  await browser?.close();
-  await server?.close();
-});
+const app = useApp({ bluetooth: false });
 
 test('installable, and after one visit it starts and captures offline', async () => {
-  const context = await browser.newContext({ viewport: { width: 1280, height: 900 } });
+  const context = await app.browser.newContext({ viewport: { width: 1280, height: 900 } });
   await context.addInitScript(() => {
     delete Navigator.prototype.bluetooth;
   });
   const page = await context.newPage();
   const errors = watchErrors(page);
-  await page.goto(`${server.url}?demo=0`);
+  await page.goto(`${app.server.url}?demo=0`);
   // The service worker installed (precached everything) and controls the page.
   await until(page, () => navigator.serviceWorker.controller !== null, null, { timeout: 30_000, what: 'service worker in control' });
   const cached = await page.evaluate(async () => {
@@ -49,8 +39,8 @@ test('installable, and after one visit it starts and captures offline', async ()
 
   // Cut the network: offline mode, and nothing listening any more.
   await context.setOffline(true);
-  await server.close();
-  server = undefined;
+  await app.server.close();
+  app.server = undefined;
   await page.reload();
   await page.getByTestId('recordings').waitFor({ state: 'visible' });
   assert.equal(await page.evaluate(() => crossOriginIsolated), true, 'still cross-origin isolated');

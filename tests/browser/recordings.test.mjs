@@ -6,13 +6,13 @@
 import assert from 'node:assert/strict';
 import { copyFile, mkdir, rm, writeFile } from 'node:fs/promises';
 import { join } from 'node:path';
-import { after, before, test } from 'node:test';
+import { before, test } from 'node:test';
 import { fileURLToPath } from 'node:url';
 import { BVHLoader } from 'three/examples/jsm/loaders/BVHLoader.js';
 import { GLTFLoader } from 'three/examples/jsm/loaders/GLTFLoader.js';
-import { launch, until, watchErrors } from './support/browser.mjs';
+import { until, useApp, watchErrors } from './support/browser.mjs';
 import { addPoseRecording, appPage, downloadOf, exportRow } from './support/recordings.mjs';
-import { DIST, serveDist } from './support/server.mjs';
+import { DIST } from './support/server.mjs';
 import { readFileSync } from 'node:fs';
 
 const FIXTURES = fileURLToPath(new URL('../fixtures/', import.meta.url));
@@ -22,16 +22,9 @@ const OUT = process.env.UIP_WRITE_FIXTURES ? FIXTURES : CACHE;
 
 const clip = JSON.parse(readFileSync(new URL('../../public/viewer/cmu-02_01.json', import.meta.url), 'utf8'));
 
-let server;
-let browser;
+const app = useApp({ bluetooth: false });
 before(async () => {
-  server = await serveDist();
-  browser = await launch({ bluetooth: false });
   await mkdir(OUT, { recursive: true });
-});
-after(async () => {
-  await browser?.close();
-  await server?.close();
 });
 
 /** Angle between two unit quaternions (any order of components, same for both), degrees. */
@@ -45,7 +38,7 @@ const unit = (q) => {
 };
 
 test('a 30 s demo recording survives a reload mid-recording and is recovered with ≤ 1 s lost', async (t) => {
-  const { context, page } = await appPage(browser, `${server.url}?demo=0`);
+  const { context, page } = await appPage(app.browser, `${app.server.url}?demo=0`);
   const errors = watchErrors(page);
   await page.click('#source-demo');
   await until(page, () => document.querySelector('[data-testid=source-state]')?.dataset.kind === 'demo', null, { what: 'demo running' });
@@ -105,7 +98,7 @@ test('a 30 s demo recording survives a reload mid-recording and is recovered wit
 });
 
 test('exports re-import: BVH and GLB through three.js loaders, the native file back into the app; .npz for numpy', async () => {
-  const { context, page } = await appPage(browser, `${server.url}?demo=0`);
+  const { context, page } = await appPage(app.browser, `${app.server.url}?demo=0`);
   const errors = watchErrors(page);
   const id = await addPoseRecording(page);
   await page.locator(`li[data-id="${id}"]`).waitFor();
@@ -201,7 +194,7 @@ test('exports re-import: BVH and GLB through three.js loaders, the native file b
 });
 
 test('truncated and bit-flipped recordings are refused with a message naming the problem; the library is unharmed', async () => {
-  const { context, page } = await appPage(browser, `${server.url}?demo=0`);
+  const { context, page } = await appPage(app.browser, `${app.server.url}?demo=0`);
   const errors = watchErrors(page);
   const id = await addPoseRecording(page, 'good one');
   await page.locator(`li[data-id="${id}"]`).waitFor();
@@ -233,14 +226,14 @@ test('truncated and bit-flipped recordings are refused with a message naming the
 });
 
 test('?session=<url> opens a recording read-only', async () => {
-  const { context, page } = await appPage(browser, `${server.url}?demo=0`);
+  const { context, page } = await appPage(app.browser, `${app.server.url}?demo=0`);
   const id = await addPoseRecording(page, 'shared walk');
   await page.locator(`li[data-id="${id}"]`).waitFor();
   const native = (await exportRow(page, id, 'uiprec')).bytes;
   await context.close();
   await writeFile(join(DIST, 'shared-walk.uiprec'), native);
   try {
-    const { context: fresh, page: viewer } = await appPage(browser, `${server.url}?session=${encodeURIComponent('shared-walk.uiprec')}`);
+    const { context: fresh, page: viewer } = await appPage(app.browser, `${app.server.url}?session=${encodeURIComponent('shared-walk.uiprec')}`);
     const errors = watchErrors(viewer);
     const row = viewer.locator('li[data-id="read-only"]');
     await row.waitFor();
@@ -257,7 +250,7 @@ test('?session=<url> opens a recording read-only', async () => {
     await viewer.locator('.rec-seek').fill('2');
     await until(viewer, () => Math.abs(Number(document.querySelector('[data-testid=rec-player]')?.dataset.position) - 2) < 0.05, null, { what: 'seek' });
     // A URL that is not there says so.
-    await viewer.goto(`${server.url}?session=missing.uiprec`);
+    await viewer.goto(`${app.server.url}?session=missing.uiprec`);
     await until(viewer, () => /missing\.uiprec: HTTP 404/.test(document.querySelector('[data-testid=rec-error]')?.textContent ?? ''), null, { what: '404 message' });
     // The browser logs the 404 itself; nothing else went wrong.
     assert.deepEqual(errors.filter((e) => !/status of 404/.test(e)), []);
@@ -285,7 +278,7 @@ function zipEntries(zip) {
 }
 
 test('a demo recording re-processes through a fresh core and is compared with what was recorded', async () => {
-  const { context, page } = await appPage(browser, `${server.url}?demo=0`);
+  const { context, page } = await appPage(app.browser, `${app.server.url}?demo=0`);
   const errors = watchErrors(page);
   await page.click('#source-demo');
   await until(page, () => document.querySelector('[data-testid=source-state]')?.dataset.kind === 'demo', null, { what: 'demo running' });
@@ -334,7 +327,7 @@ test('a demo recording re-processes through a fresh core and is compared with wh
 });
 
 test('storage running low is warned about while recording; drag and drop imports; share falls back to a download', async () => {
-  const { context, page } = await appPage(browser, `${server.url}?demo=0`);
+  const { context, page } = await appPage(app.browser, `${app.server.url}?demo=0`);
   const errors = watchErrors(page);
   // The browser's real estimate of what is left, against a threshold just above it (a
   // test profile has gigabytes free, and Chromium's quota override does not reach

@@ -3,25 +3,15 @@
 // Every request of the context is intercepted; anything cross-origin is blocked and
 // reported.
 import assert from 'node:assert/strict';
-import { after, before, test } from 'node:test';
-import { launch, until, watchErrors } from './support/browser.mjs';
+import { test } from 'node:test';
+import { until, useApp, watchErrors } from './support/browser.mjs';
 import { installFakeBluetooth } from './support/fake-page.mjs';
-import { serveDist } from './support/server.mjs';
 
-let server;
-let browser;
-before(async () => {
-  server = await serveDist();
-  browser = await launch();
-});
-after(async () => {
-  await browser?.close();
-  await server?.close();
-});
+const app = useApp();
 
 test('every request is same-origin', async () => {
-  const origin = new URL(server.url).origin;
-  const context = await browser.newContext({ serviceWorkers: 'block' });
+  const origin = new URL(app.server.url).origin;
+  const context = await app.browser.newContext({ serviceWorkers: 'block' });
   await installFakeBluetooth(context, { mode: 'gateway' });
   const seen = [];
   const blocked = [];
@@ -39,7 +29,7 @@ test('every request is same-origin', async () => {
   page.on('request', (r) => events.push(r.url()));
   page.on('worker', (w) => events.push(w.url()));
 
-  await page.goto(`${server.url}?demo=0`);
+  await page.goto(`${app.server.url}?demo=0`);
   await page.click('#source-demo');
   await until(page, () => Number(document.querySelector('tr[data-node=head] [data-col=packets]')?.dataset.value) > 0, null, {
     what: 'demo packets',
@@ -51,7 +41,7 @@ test('every request is same-origin', async () => {
   });
   await page.waitForTimeout(300);
 
-  const all = [...new Set([...seen, ...events, ...server.requests.map((p) => origin + p)])];
+  const all = [...new Set([...seen, ...events, ...app.server.requests.map((p) => origin + p)])];
   const foreign = all.filter((u) => !u.startsWith('data:') && !u.startsWith('blob:') && new URL(u).origin !== origin);
   assert.deepEqual(blocked, [], 'nothing was sent elsewhere');
   assert.deepEqual(foreign, []);
@@ -59,7 +49,7 @@ test('every request is same-origin', async () => {
   assert.ok(seen.some((u) => /pipeline\.worker-.*\.js$/.test(u)), 'worker script intercepted');
   assert.ok(seen.some((u) => /\.wasm$/.test(u)), 'wasm core (fetched by the worker) intercepted');
   assert.ok(seen.some((u) => u.endsWith('/demo/cmu-02_01.uipraw.gz')), 'demo stream intercepted');
-  assert.equal(seen.length, server.requests.length, 'every request the server got was intercepted');
+  assert.equal(seen.length, app.server.requests.length, 'every request the server got was intercepted');
   assert.deepEqual(errors, []);
   await context.close();
 });

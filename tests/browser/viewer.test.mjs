@@ -4,10 +4,9 @@
 // UIP_WRITE_SCREENSHOTS=1 writes docs/images/avatar-tpose.png and avatar-mocap.png.
 import assert from 'node:assert/strict';
 import { readFileSync } from 'node:fs';
-import { after, before, test } from 'node:test';
+import { test } from 'node:test';
 import { fileURLToPath } from 'node:url';
-import { launch, watchErrors } from './support/browser.mjs';
-import { serveDist } from './support/server.mjs';
+import { useApp, watchErrors } from './support/browser.mjs';
 
 const ROOT = new URL('../../', import.meta.url);
 const CLIP = JSON.parse(readFileSync(new URL('public/viewer/cmu-02_01.json', ROOT), 'utf8'));
@@ -19,23 +18,14 @@ const SMPL_JOINTS = [
 const L_WRIST = SMPL_JOINTS.indexOf('l_wrist');
 const R_WRIST = SMPL_JOINTS.indexOf('r_wrist');
 
-let server;
-let browser;
-before(async () => {
-  server = await serveDist();
-  browser = await launch({ bluetooth: false });
-});
-after(async () => {
-  await browser?.close();
-  await server?.close();
-});
+const app = useApp({ bluetooth: false });
 
 /** Opens viewer.html with `query`, waits for the viewer, returns {page, errors, close}. */
 async function openViewer(query) {
-  const context = await browser.newContext({ viewport: { width: 800, height: 600 } });
+  const context = await app.browser.newContext({ viewport: { width: 800, height: 600 } });
   const page = await context.newPage();
   const errors = watchErrors(page);
-  await page.goto(`${server.url}viewer.html${query}`);
+  await page.goto(`${app.server.url}viewer.html${query}`);
   await page.waitForFunction(() => window.__viewer, null, { timeout: 15_000 });
   await page.evaluate(() => window.__viewer.ready);
   return { page, errors, close: () => context.close() };

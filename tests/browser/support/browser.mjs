@@ -1,6 +1,8 @@
 // Launches Debian's Chromium headless through playwright-core (which never downloads a
 // browser), with the flags this project's tests need.
+import { after, before } from 'node:test';
 import { chromium } from 'playwright-core';
+import { serveDist } from './server.mjs';
 
 export const CHROMIUM = process.env.CHROMIUM_PATH ?? '/usr/bin/chromium';
 
@@ -61,4 +63,22 @@ export async function recordStates(page, selector, attr) {
     { selector, attr },
   );
   return () => page.evaluate((s) => window.__recorded[s], selector);
+}
+
+/**
+ * The set-up every browser test file shares: registers `before` (serve the built app,
+ * launch Chromium) and `after` (close both) hooks, and returns their handle, whose
+ * `server` and `browser` are there once `before` has run.
+ */
+export function useApp({ bluetooth = true } = {}) {
+  const app = { server: undefined, browser: undefined };
+  before(async () => {
+    app.server = await serveDist();
+    app.browser = await launch({ bluetooth });
+  });
+  after(async () => {
+    await app.browser?.close();
+    await app.server?.close();
+  });
+  return app;
 }
