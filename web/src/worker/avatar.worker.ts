@@ -1,6 +1,6 @@
 // Entry of the avatar worker: the live avatar's scene and render loop
-// (features/viewer/worker/avatar-host.ts), drawing into the page's canvas.
-import { AvatarHost } from '../features/viewer/worker/avatar-host';
+// (features/viewer/render/avatar-host.ts), drawing into the page's canvas.
+import { AvatarHost } from '../features/viewer/render/avatar-host';
 import type { ToAvatar } from '../features/viewer/shared/avatar-messages';
 
 const scope = self as unknown as DedicatedWorkerGlobalScope;

@@ -3,7 +3,8 @@
 // in step, on the recording's clock, with one play button and one position slider.
 import { h, setText } from '../../../commons/dom';
 import { t } from '../../../i18n';
-import { AvatarScene } from '../../viewer/client/avatar-scene';
+import type { AvatarScene } from '../../viewer/render/avatar-scene';
+import { sceneInElement } from '../../viewer/client/scene-in-element';
 import type { PoseFrames } from '../shared/pose-frames';
 
 /** Index of the last frame of `p` at or before `s` (seconds on its clock). */
@@ -69,7 +70,7 @@ export class PoseCompareView {
     // The stages must be in the document to have a size: build the scenes on the next frame.
     requestAnimationFrame(() => {
       for (const stage of stages) {
-        const scene = AvatarScene.inElement(stage);
+        const scene = sceneInElement(stage);
         this.#scenes.push(scene);
         void scene.loadBody(avatarUrl);
       }

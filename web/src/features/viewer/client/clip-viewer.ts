@@ -3,7 +3,8 @@
 // body, the six virtual sensors and the 15 UWB pair lines coloured by occlusion.
 import * as THREE from 'three';
 import type { ViewerClip } from '../shared/viewer-clip';
-import { AvatarScene, type Vec3 } from './avatar-scene';
+import type { AvatarScene, Vec3 } from '../render/avatar-scene';
+import { sceneInElement } from './scene-in-element';
 
 const GREEN = new THREE.Color(0x22c55e);
 const RED = new THREE.Color(0xef4444);
@@ -32,8 +33,8 @@ export class ClipViewer {
   private disposed = false;
 
   constructor(container: HTMLElement) {
-    this.avatar = AvatarScene.inElement(container, { preserveDrawingBuffer: true });
-    this.canvas = this.avatar.canvas as HTMLCanvasElement; // inElement draws into a page canvas
+    this.avatar = sceneInElement(container, { preserveDrawingBuffer: true });
+    this.canvas = this.avatar.canvas as HTMLCanvasElement; // sceneInElement draws into a page canvas
     const scene = this.avatar.scene;
     const boxGeometry = new THREE.BoxGeometry(0.06, 0.04, 0.06);
     const boxMaterial = new THREE.MeshStandardMaterial({ color: 0x38bdf8, roughness: 0.5, depthTest: false, transparent: true });

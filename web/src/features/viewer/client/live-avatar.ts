@@ -1,5 +1,5 @@
 // The live view on the page: a canvas whose drawing runs in the avatar worker
-// (worker/avatar-host.ts, through an OffscreenCanvas), so that the page's main thread
+// (render/avatar-host.ts, through an OffscreenCanvas), so that the page's main thread
 // stays free for the pipeline's answers. This side forwards what the worker cannot see:
 // the stage's size, pointer and wheel events for the orbit camera, and the pose frames of
 // each step; it keeps the loop's figures (poses shown, frame rate) for the debug panel,
@@ -8,7 +8,7 @@
 import type { FramesEvent } from '../../live-capture/client/capture-session';
 import { layoutRange } from '../../live-capture/shared/pipeline-config';
 import { POSE_STRIDE, type AvatarSample, type FromAvatar, type PointerFields, type StageSize, type ToAvatar } from '../shared/avatar-messages';
-import { AvatarHost } from '../worker/avatar-host';
+import { AvatarHost } from '../render/avatar-host';
 
 const FORWARDED = ['pointerdown', 'pointermove', 'pointerup', 'pointercancel', 'wheel', 'contextmenu'] as const;
 

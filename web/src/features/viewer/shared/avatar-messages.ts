@@ -1,7 +1,7 @@
 // Messages between the live avatar on the page (client/live-avatar.ts) and its host in
-// the avatar worker (worker/avatar-host.ts), which draws into the page's canvas through
+// the avatar worker (render/avatar-host.ts), which draws into the page's canvas through
 // an OffscreenCanvas. One way each, except `sample`, answered with its `id`.
-import type { Vec3 } from '../client/avatar-scene';
+import type { Vec3 } from '../render/avatar-scene';
 
 /** Floats per queued pose: 24 wxyz rotations, the root position (m), the frame's time (s). */
 export const POSE_STRIDE = 96 + 3 + 1;

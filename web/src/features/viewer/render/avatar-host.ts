@@ -11,8 +11,9 @@
 // shows the next one, skipping ahead when the queue grows past `MAX_BEHIND` frames (a slow
 // renderer, a burst after a gap) so the body never falls more than that behind.
 //
-// The same host runs on the page where a browser has no OffscreenCanvas (client/live-avatar.ts).
-import { AvatarScene, type PointerSource, type Vec3 } from '../client/avatar-scene';
+// The same host runs on the page where a browser has no OffscreenCanvas (client/live-avatar.ts):
+// nothing here touches the DOM.
+import { AvatarScene, type PointerSource, type Vec3 } from './avatar-scene';
 import { POSE_STRIDE, type AvatarStatus, type FromAvatar, type ToAvatar } from '../shared/avatar-messages';
 import { ElementProxy } from './element-proxy';
 

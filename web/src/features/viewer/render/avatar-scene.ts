@@ -1,8 +1,9 @@
 // The avatar on its stage: public/avatar/body.glb (24 SMPL-named bones) over a ground
 // grid with a shadow, lit, with an orbit camera that can follow the body. Shared by the
-// live view (drawn in a worker, viewer/worker/avatar-host.ts) and the clip viewer page
-// (ClipViewer, on the page). No DOM: it draws into an HTML or an offscreen canvas and
-// takes its pointer events from the element or a proxy of it (element-proxy.ts).
+// live view (drawn in the avatar worker, render/avatar-host.ts) and the clip viewer page
+// (ClipViewer, on the page; client/scene-in-element.ts sets it up there). No DOM: it
+// draws into an HTML or an offscreen canvas and takes its pointer events from the
+// element or a proxy of it (element-proxy.ts).
 //
 // The avatar's rest pose is the T-pose with every joint frame equal to the world axes,
 // so a local joint rotation (SMPL sense) is the bone's quaternion as it is, and the root
@@ -19,7 +20,8 @@ export type Vec3 = [number, number, number];
 /** Drawing-buffer pixels in lite mode (≈ 480 × 270). */
 const LITE_PIXELS = 480 * 270;
 
-/** A 2D canvas or a GL probe, on the page or in a worker. */
+/** A 2D canvas or a GL probe, in a worker or on the page (a DOM canvas only where there
+ * is no OffscreenCanvas, which means the page). */
 function scratchCanvas(size: number): OffscreenCanvas | HTMLCanvasElement {
   if (typeof OffscreenCanvas !== 'undefined') return new OffscreenCanvas(size, size);
   const c = document.createElement('canvas');
@@ -66,26 +68,9 @@ export class AvatarScene {
   #poseChanged = true;
   readonly #sun: THREE.DirectionalLight;
   readonly #blob: THREE.Mesh | undefined;
-  /** Undoes what `inElement` set up on the page. */
-  #detach: () => void = () => {};
+  /** Called once by `dispose` (whoever set the scene up undoes its part). */
+  onDispose: (() => void) | undefined;
   #disposed = false;
-
-  /** A scene drawn into a canvas appended to `container`, sized with it. `preserveDrawingBuffer`:
-   * keep the last frame readable (the viewer page's pixel tests). */
-  static inElement(container: HTMLElement, opts: { lite?: boolean; preserveDrawingBuffer?: boolean } = {}): AvatarScene {
-    const canvas = document.createElement('canvas');
-    container.appendChild(canvas);
-    const scene = new AvatarScene(canvas, canvas, opts);
-    const resize = () => scene.setSize(container.clientWidth, container.clientHeight, window.devicePixelRatio);
-    const observer = new ResizeObserver(resize);
-    observer.observe(container);
-    resize();
-    scene.#detach = () => {
-      observer.disconnect();
-      canvas.remove();
-    };
-    return scene;
-  }
 
   /** Draws into `canvas`; the orbit camera follows `pointers` (the canvas, or its proxy). */
   constructor(canvas: HTMLCanvasElement | OffscreenCanvas, pointers: PointerSource, opts: { lite?: boolean; preserveDrawingBuffer?: boolean } = {}) {
@@ -266,7 +251,7 @@ export class AvatarScene {
     });
     this.mesh?.skeleton.dispose();
     this.#renderer.dispose();
-    this.#detach();
+    this.onDispose?.();
   }
 
   /** The drawing's size in CSS pixels and the display's device pixel ratio; draws. */
