@@ -296,11 +296,39 @@ test('a demo recording re-processes through a fresh core and is compared with wh
     text: e.textContent,
     rows: Object.fromEntries([...e.querySelectorAll('tr[data-quantity]')].map((r) => [r.dataset.quantity, Number(r.children[3].textContent)])),
   }));
-  const recorded = await page.evaluate(async (id) => {
+  const { recordedInSpan, spanS, timeline } = await page.evaluate(async (id) => {
     const rec = await globalThis.uip.library.load(id);
-    return rec.frames.length / rec.manifest.frames.layout.stride;
+    const again = await globalThis.uip.reprocess(rec);
+    // Where the two frame streams start, end and jump (for a failure's message).
+    const span = (frames, layout) => {
+      const o = typeof layout.time_s === 'number' ? layout.time_s : layout.time_s[0];
+      const t = Array.from({ length: frames.length / layout.stride }, (_, i) => frames[i * layout.stride + o]);
+      const jumps = t.flatMap((v, i) => (i > 0 && (v - t[i - 1] > 0.03 || v <= t[i - 1]) ? [`${t[i - 1].toFixed(3)}->${v.toFixed(3)}`] : []));
+      return `${t.length} frames ${t[0]?.toFixed(3)}..${t.at(-1)?.toFixed(3)} s, jumps [${jumps.join(' ')}]`;
+    };
+    const m = rec.manifest;
+    const first = rec.raw.timesUs[0] / 1e6;
+    const last = rec.raw.timesUs.at(-1) / 1e6;
+    const o = typeof m.frames.layout.time_s === 'number' ? m.frames.layout.time_s : m.frames.layout.time_s[0];
+    let inSpan = 0;
+    for (let i = o; i < rec.frames.length; i += m.frames.layout.stride) {
+      const t = rec.frames[i] - m.session_offset_ms / 1000; // on the recording's clock
+      if (t >= first - 0.05 && t <= last + 0.05) inSpan += 1;
+    }
+    return {
+      recordedInSpan: inSpan,
+      spanS: last - first,
+      timeline: `packets ${rec.raw.timesUs[0]}..${rec.raw.timesUs.at(-1)} us, restarts [${m.restarts_us}] us, calibrations [${m.calibration.map((c) => `${c.step} ${c.start_ms.toFixed(0)}-${c.end_ms.toFixed(0)}`)}] ms; recorded: ${span(rec.frames, m.frames.layout)}; re-processed: ${span(again.frames, again.layout)}`,
+    };
   }, await row.getAttribute('data-id'));
-  assert.ok(Math.abs(compare.frames - recorded) <= 0.05 * recorded + 10, `re-processed ${compare.frames} frames, recorded ${recorded}`);
+  // Re-processing covers the recorded packets, at 60 Hz. The live run may have more frames:
+  // when the page is starved (a loaded machine), the demo's replay falls behind the wall
+  // clock (it stamps each packet with its due time), and the live core, polled on the wall
+  // clock, emits frames past max_wait without new data; so the live frames are compared
+  // over the packets' span only.
+  const expected = 60 * spanS;
+  assert.ok(Math.abs(compare.frames - expected) <= 0.05 * expected + 10, `re-processed ${compare.frames} frames for ${spanS.toFixed(2)} s of packets: ${timeline}`);
+  assert.ok(Math.abs(compare.frames - recordedInSpan) <= 0.05 * recordedInSpan + 10, `re-processed ${compare.frames} frames, recorded ${recordedInSpan} over the packets' span: ${timeline}`);
   // Faster than real time (the speed target is the recordings bench's, on a 10-minute
   // recording; this 9 s one is dominated by opening the core and the model).
   assert.ok(compare.speed > 1, `re-processing ran at ${compare.speed}× real time`);
