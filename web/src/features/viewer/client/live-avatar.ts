@@ -141,7 +141,8 @@ export class LiveAvatar {
   /** Pointer and wheel events on the canvas go to the worker's orbit controls. */
   #forwardPointers(): void {
     const c = this.#canvas;
-    let captured = false;
+    /** Pointers down on the canvas (two for a pinch): the controls listen to moves only while dragging. */
+    const down = new Set<number>();
     for (const type of FORWARDED) {
       c.addEventListener(
         type,
@@ -150,10 +151,10 @@ export class LiveAvatar {
           if (type === 'wheel' || type === 'contextmenu') e.preventDefault();
           if (type === 'pointerdown') {
             c.setPointerCapture(p.pointerId);
-            captured = true;
+            down.add(p.pointerId);
           }
-          if (type === 'pointermove' && !captured) return; // the controls listen to moves only while dragging
-          if (type === 'pointerup' || type === 'pointercancel') captured = false;
+          if (type === 'pointermove' && !down.has(p.pointerId)) return;
+          if (type === 'pointerup' || type === 'pointercancel') down.delete(p.pointerId);
           // Refresh the offset the controls use for zoom-to-cursor (the page may have scrolled).
           if (type === 'pointerdown' || type === 'wheel') this.#send({ type: 'resize', size: this.#size() });
           const event: PointerFields = {
