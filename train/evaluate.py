@@ -10,9 +10,9 @@ Metrics (train/metrics.py): SIP error, global angle error, joint position error
 (root-aligned, cm), jitter (km/s^3), translation error over 2 m and 5 m of travel,
 overall and split by the clip's mean acceleration (<= / > 1 m/s^2, paper Table 2).
 
-Robustness (`--robustness`), as perturbations of the shard's distance features that
-mimic what the host pipeline would emit (or pass builder-made perturbed shards with
-`--shards DIR`, and leave `--robustness` off):
+Robustness (`--robustness`), as perturbations of the shard's features that mimic what
+the host pipeline would emit (or pass builder-made perturbed shards with `--shards DIR`,
+and leave `--robustness` off):
 - `noise_xK` (paper Fig. 9): the pipeline's distance error is scaled by K,
   d' = d_true + K (d - d_true), in head-pelvis units (d_true from `distance_true_m`).
   The filtered error keeps its temporal correlation; a re-run of the EKF on K-times
@@ -23,6 +23,12 @@ mimic what the host pipeline would emit (or pass builder-made perturbed shards w
 - `node_distances_missing`: one limb node (lw, rw, lk, rk in turn, by clip) has no UWB
   at all: its five distances are NaN, which is what the pipeline emits when a pair's
   filter never got a range (its raw range is NaN too).
+- `heading_drift_Kdps`: each node's orientation estimate drifts in heading at K deg/s
+  (a 6-axis filter has no magnetometer to hold heading), each node its own direction,
+  from zero at the clip's start; its world acceleration turns with it (gravity is
+  about the vertical, so a heading error leaves it alone). The features are recomposed
+  in the root frame from the drifted world quantities; distances are untouched, as UWB
+  does not drift: what the paper's distances are for.
 """
 
 from __future__ import annotations
@@ -36,7 +42,7 @@ from typing import Callable
 import numpy as np
 
 from train.body.skeleton import load_body
-from train.layout import DIST, FPS, HEAD_PELVIS_PAIR, IGNORED_JOINTS
+from train.layout import ACC, DIST, FPS, HEAD_PELVIS_PAIR, IGNORED_JOINTS, N_SENSORS, ORI, ROOT_SENSOR
 from train.metrics import per_frame_pose_errors, translation_errors
 from train.rotations import quat_wxyz_to_rotmat
 from train.shards import EVAL_KEYS, LIMB_NODES, Clip, drop_node_distances, load_split
@@ -45,6 +51,7 @@ REPO = Path(__file__).resolve().parents[1]
 KINDS = ("uip", "imu_only", "no_gcn")
 SLOW_ACC = 1.0  # m/s^2, clip mean acceleration split (paper Table 2)
 NOISE_SCALES = (0.5, 1.0, 1.5, 2.0, 3.0)
+DRIFT_RATES_DEG_S = (1.0, 3.0)
 UWB_ROUND_HZ = 25.0
 
 # A predictor maps a clip's (T, 87) model input to local rotations (T, 24, 3, 3) and root positions (T, 3).
@@ -72,12 +79,48 @@ def dropped_rounds(clip: Clip, fraction: float, rng: np.random.Generator) -> np.
     return x
 
 
+def yaw_rotmat(deg: np.ndarray) -> np.ndarray:
+    """(...) angles about the vertical (world y), degrees -> (..., 3, 3)."""
+    c, s = np.cos(np.radians(deg)), np.sin(np.radians(deg))
+    m = np.zeros(np.shape(deg) + (3, 3))
+    m[..., 0, 0], m[..., 0, 2], m[..., 1, 1], m[..., 2, 0], m[..., 2, 2] = c, s, 1.0, -s, c
+    return m
+
+
+def heading_drift(x: np.ndarray, rate_deg_s: np.ndarray) -> np.ndarray:
+    """Model input (T, 87) with node k's heading drifting at rate_deg_s[k] (6,) from t = 0."""
+    x = x.copy()
+    t = np.arange(len(x)) / FPS
+    acc = x[:, ACC].reshape(-1, N_SENSORS, 3).astype(np.float64)
+    ori = x[:, ORI].reshape(-1, N_SENSORS, 3, 3).astype(np.float64)
+    # World quantities from the root-frame features (layout.py).
+    r_root = ori[:, ROOT_SENSOR]
+    a_root = np.einsum("tij,tj->ti", r_root, acc[:, ROOT_SENSOR])
+    r_w = np.einsum("tij,tkjl->tkil", r_root, ori)
+    a_w = np.einsum("tij,tkj->tki", r_root, acc) + a_root[:, None]
+    r_w[:, ROOT_SENSOR], a_w[:, ROOT_SENSOR] = r_root, a_root
+    drift = yaw_rotmat(t[:, None] * np.asarray(rate_deg_s)[None])  # (T, 6, 3, 3)
+    r_w, a_w = drift @ r_w, np.einsum("tkij,tkj->tki", drift, a_w)
+    # And back into the root frame of the drifted root.
+    r_root, a_root = r_w[:, ROOT_SENSOR], a_w[:, ROOT_SENSOR]
+    ori = np.einsum("tji,tkjl->tkil", r_root, r_w)
+    acc = np.einsum("tji,tkj->tki", r_root, a_w - a_root[:, None])
+    ori[:, ROOT_SENSOR] = r_root
+    acc[:, ROOT_SENSOR] = np.einsum("tji,tj->ti", r_root, a_root)
+    x[:, ACC] = acc.reshape(len(x), -1)
+    x[:, ORI] = ori.reshape(len(x), -1)
+    return x
+
+
 def robustness_inputs(clips: list[Clip], seed: int = 0) -> dict[str, list[np.ndarray]]:
     rng = np.random.default_rng(seed)
     sets = {f"noise_x{k:g}": [distance_noise(c, k) for c in clips] for k in NOISE_SCALES}
     sets["rounds_dropped_10pct"] = [dropped_rounds(c, 0.10, rng) for c in clips]
     sets["node_distances_missing"] = [drop_node_distances(c.data["model_input"], LIMB_NODES[i % len(LIMB_NODES)])
                                       for i, c in enumerate(clips)]
+    for rate in DRIFT_RATES_DEG_S:  # each node drifts its own way: signs drawn per clip
+        sets[f"heading_drift_{rate:g}dps"] = [heading_drift(c.data["model_input"], rate * rng.choice([-1.0, 1.0], N_SENSORS))
+                                              for c in clips]
     return sets
 
 
@@ -158,7 +201,7 @@ def main(argv: list[str] | None = None) -> dict:
     src.add_argument("--model", type=Path, help="dir with exported <model>.onnx + .json (streamed with onnxruntime)")
     ap.add_argument("--shards", type=Path, default=REPO / "train/data/test", help="test split shards (or builder-perturbed ones)")
     ap.add_argument("--models", help="comma-separated model kinds (default: all three; with --model, those whose .onnx the dir holds)")
-    ap.add_argument("--robustness", action="store_true", help="also the distance perturbations (noise, dropped rounds, missing node)")
+    ap.add_argument("--robustness", action="store_true", help="also the perturbations (distance noise, dropped rounds, missing node, heading drift)")
     ap.add_argument("--max-clips", type=int, default=0, help="first N clips only (quick looks; 0: all)")
     ap.add_argument("--json", type=Path, help="write the results here")
     a = ap.parse_args(sys.argv[1:] if argv is None else argv)

@@ -94,9 +94,11 @@ def render(res: dict, onnx: dict | None, runs: Path, out_path: Path) -> str:
     rob = {k: m["robustness"] for k, m in models.items() if "robustness" in m}
     if rob:
         names = list(next(iter(rob.values())))
-        out += ["## Robustness (distance perturbations, `--robustness`)", "",
+        out += ["## Robustness (`--robustness`)", "",
                 "Distance noise scaled ×K about the truth (paper Fig. 9), 10 % of UWB rounds dropped, one limb node "
-                "without UWB (its five distances NaN, each clip a different node); definitions in `train/evaluate.py`.", "",
+                "without UWB (its five distances NaN, each clip a different node), and every node's heading drifting "
+                "at K °/s, each its own way (the IMU features only: UWB does not drift); definitions in "
+                "`train/evaluate.py`.", "",
                 "| model | perturbation | SIP err (°) | pos err (cm) | jitter (km/s³) | trans err 2 m (m) |", "|---|---|---|---|---|---|"]
         for kind, r in rob.items():
             for name in names:

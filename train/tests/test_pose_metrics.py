@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from train.body.skeleton import forward_kinematics, load_body
-from train.evaluate import distance_noise, dropped_rounds, evaluate
-from train.layout import DIST, FPS, JOINTS, PAIRS_OF_SENSOR
+from train.evaluate import distance_noise, dropped_rounds, evaluate, heading_drift, yaw_rotmat
+from train.layout import DIST, FPS, JOINTS, ORI, PAIRS_OF_SENSOR
 from train.metrics import jitter, per_frame_pose_errors, translation_errors
 from train.rotations import axis_angle_to_rotmat, quat_wxyz_to_rotmat
 from train.shards import Clip, drop_node_distances
@@ -96,3 +96,22 @@ def test_distance_perturbations(clip):
 def test_fk_places_the_rest_pose_at_the_offsets():
     _, pos = forward_kinematics(identity_pose(1), BODY)
     assert np.allclose(pos[0, JOINTS.index("l_knee")], BODY.offsets_m[1] + BODY.offsets_m[4])
+
+
+def test_heading_drift(clip):
+    x = synthetic_clip_record(clip).data["model_input"]
+    t = np.arange(len(x)) / FPS
+    ori = lambda y: y[:, ORI].reshape(-1, 6, 3, 3)
+    assert np.abs(ori(x) @ np.swapaxes(ori(x), -1, -2) - np.eye(3)).max() < 1e-5  # the clip's rotations are proper
+    assert np.allclose(heading_drift(x, np.zeros(6)), x, atol=1e-5)
+    # The whole body drifting alike: the root-frame leaf features stay, the root's heading turns.
+    same = heading_drift(x, np.full(6, 5.0))
+    assert np.allclose(same[:, :ORI.start + 45], x[:, :ORI.start + 45], atol=1e-4)  # accelerations and leaf orientations
+    assert np.allclose(ori(same)[:, 5], yaw_rotmat(5.0 * t) @ ori(x)[:, 5], atol=1e-5)
+    # One node (left wrist) drifting: its orientation relative to the root turns by rate * t, the others stay.
+    one = heading_drift(x, np.array([6.0, 0, 0, 0, 0, 0]))
+    rel = np.swapaxes(ori(x)[:, 0], -1, -2) @ ori(one)[:, 0]
+    angle = np.degrees(np.arccos(np.clip((np.trace(rel, axis1=-2, axis2=-1) - 1) / 2, -1, 1)))
+    assert np.allclose(angle, 6.0 * t, atol=1e-2)
+    assert np.allclose(ori(one)[:, 1:], ori(x)[:, 1:], atol=1e-5)
+    assert np.array_equal(one[:, DIST], x[:, DIST], equal_nan=True)  # UWB does not drift
