@@ -53,6 +53,9 @@ export default defineConfig({
     target: 'es2022',
     // The viewer page bundles three.js (~640 kB minified, 160 kB gzipped) on its own.
     chunkSizeWarningLimit: 800,
+    // Every bundled dependency's licence text (three.js, onnxruntime-web, meshoptimizer,
+    // uPlot, fflate: MIT), served beside the app: their notices must travel with the code.
+    license: { fileName: 'licenses.md' },
     // Two pages: the app and the avatar viewer (docs/viewer.md).
     rollupOptions: {
       input: {

@@ -107,3 +107,14 @@ test('layout fits 1280×720 and a phone; controls are keyboard reachable', async
     await context.close();
   }
 });
+
+test('the footer links the licences of the bundled libraries, served with the app', async () => {
+  const page = await app.browser.newPage();
+  await page.goto(`${app.server.url}?demo=0`);
+  const href = await page.locator('footer a').getAttribute('href');
+  const res = await page.request.get(href);
+  assert.equal(res.status(), 200);
+  const text = await res.text();
+  for (const dep of ['three', 'meshoptimizer', 'uplot', 'fflate']) assert.match(text, new RegExp(`^## ${dep} - [\\d.]+ \\(MIT\\)`, 'm'), dep);
+  await page.close();
+});

@@ -166,7 +166,7 @@ export function startApp(root: HTMLElement): void {
       h('div', { class: 'col col-controls' }, source.el, calibration.el, recordings.el, status.links.el, debug.el),
       h('div', { class: 'col col-status' }, viewer.el, status.el, status.plot.el),
     ),
-    h('footer', { class: 'app-footer' }, coreLine),
+    h('footer', { class: 'app-footer' }, coreLine, ' ', h('a', { href: new URL('licenses.md', baseUrl).href }, t('app-licences'))),
   );
   status.plot.mount();
   void detectBleSupport().then((s) => source.setBleSupport(s));

@@ -3,6 +3,7 @@
 export const en = {
   'app-title': 'Ultra Inertial Poser',
   'app-tagline': 'Full-body motion capture from six IMU + UWB nodes',
+  'app-licences': 'Licences of the bundled libraries',
   'app-core-loading': 'Loading the core…',
   'app-core-ready': 'Core ready (protocol v{version}, {core}).',
   'app-core-kind-pipeline': 'fusion pipeline',
