@@ -66,6 +66,8 @@ export class AvatarScene {
   #cpuSkin: CpuSkinnedCopy | undefined;
   /** The bones moved since the CPU skin was last computed. */
   #poseChanged = true;
+  /** A redraw is due at the next animation frame (the camera moved), unless one came first. */
+  #redrawDue = false;
   readonly #sun: THREE.DirectionalLight;
   readonly #blob: THREE.Mesh | undefined;
   /** Called once by `dispose` (whoever set the scene up undoes its part). */
@@ -124,7 +126,10 @@ export class AvatarScene {
     this.controls = new OrbitControls(this.camera, pointers);
     this.controls.target.set(0, 0.9, 0);
     this.controls.enableDamping = false;
-    this.controls.addEventListener('change', () => this.render());
+    // The camera moved (a drag, the wheel, following the body): draw at the next frame,
+    // once. Drawing at once drew every pose twice in a render loop (`follow` moves the
+    // camera, then the loop draws) and every pointer event of a drag.
+    this.controls.addEventListener('change', () => this.#requestRedraw());
     this.controls.update();
   }
 
@@ -226,6 +231,7 @@ export class AvatarScene {
   /** Draws the scene now. */
   render(): void {
     if (this.#disposed) return;
+    this.#redrawDue = false;
     // Re-skin only after the bones moved: most redraws (orbit, resize, no new pose) keep the pose.
     if (this.#cpuSkin && this.#poseChanged) {
       this.scene.updateMatrixWorld();
@@ -233,6 +239,12 @@ export class AvatarScene {
       this.#poseChanged = false;
     }
     this.#renderer.render(this.scene, this.camera);
+  }
+
+  #requestRedraw(): void {
+    if (this.#redrawDue) return;
+    this.#redrawDue = true;
+    requestAnimationFrame(() => this.#redrawDue && this.render());
   }
 
   /** Releases the renderer, controls, geometries, materials and textures. */
