@@ -296,29 +296,29 @@ test('a demo recording re-processes through a fresh core and is compared with wh
     text: e.textContent,
     rows: Object.fromEntries([...e.querySelectorAll('tr[data-quantity]')].map((r) => [r.dataset.quantity, Number(r.children[3].textContent)])),
   }));
-  const { recordedInSpan, spanS, timeline } = await page.evaluate(async (id) => {
+  // The recording against two fresh re-processings (also the determinism check below).
+  const { recordedInSpan, spanS, timeline, deterministic } = await page.evaluate(async (id) => {
     const rec = await globalThis.uip.library.load(id);
-    const again = await globalThis.uip.reprocess(rec);
-    // Where the two frame streams start, end and jump (for a failure's message).
-    const span = (frames, layout) => {
+    const [a, b] = [await globalThis.uip.reprocess(rec), await globalThis.uip.reprocess(rec)];
+    const timesOf = (frames, layout) => {
       const o = typeof layout.time_s === 'number' ? layout.time_s : layout.time_s[0];
-      const t = Array.from({ length: frames.length / layout.stride }, (_, i) => frames[i * layout.stride + o]);
+      return Array.from({ length: frames.length / layout.stride }, (_, i) => frames[i * layout.stride + o]);
+    };
+    // Where a frame stream starts, ends and jumps (for a failure's message).
+    const span = (t) => {
       const jumps = t.flatMap((v, i) => (i > 0 && (v - t[i - 1] > 0.03 || v <= t[i - 1]) ? [`${t[i - 1].toFixed(3)}->${v.toFixed(3)}`] : []));
       return `${t.length} frames ${t[0]?.toFixed(3)}..${t.at(-1)?.toFixed(3)} s, jumps [${jumps.join(' ')}]`;
     };
     const m = rec.manifest;
-    const first = rec.raw.timesUs[0] / 1e6;
-    const last = rec.raw.timesUs.at(-1) / 1e6;
-    const o = typeof m.frames.layout.time_s === 'number' ? m.frames.layout.time_s : m.frames.layout.time_s[0];
-    let inSpan = 0;
-    for (let i = o; i < rec.frames.length; i += m.frames.layout.stride) {
-      const t = rec.frames[i] - m.session_offset_ms / 1000; // on the recording's clock
-      if (t >= first - 0.05 && t <= last + 0.05) inSpan += 1;
-    }
+    const recorded = timesOf(rec.frames, m.frames.layout);
+    const [first, last] = [rec.raw.timesUs[0] / 1e6, rec.raw.timesUs.at(-1) / 1e6];
+    // Recorded frames on the recording's clock, within the packets' span.
+    const inSpan = recorded.filter((t) => t - m.session_offset_ms / 1000 >= first - 0.05 && t - m.session_offset_ms / 1000 <= last + 0.05).length;
     return {
       recordedInSpan: inSpan,
       spanS: last - first,
-      timeline: `packets ${rec.raw.timesUs[0]}..${rec.raw.timesUs.at(-1)} us, restarts [${m.restarts_us}] us, calibrations [${m.calibration.map((c) => `${c.step} ${c.start_ms.toFixed(0)}-${c.end_ms.toFixed(0)}`)}] ms; recorded: ${span(rec.frames, m.frames.layout)}; re-processed: ${span(again.frames, again.layout)}`,
+      timeline: `packets ${rec.raw.timesUs[0]}..${rec.raw.timesUs.at(-1)} us, restarts [${m.restarts_us}] us, calibrations [${m.calibration.map((c) => `${c.step} ${c.start_ms.toFixed(0)}-${c.end_ms.toFixed(0)}`)}] ms; recorded: ${span(recorded)}; re-processed: ${span(timesOf(a.frames, a.layout))}`,
+      deterministic: a.frames.length === b.frames.length && a.frames.every((v, i) => Object.is(v, b.frames[i])),
     };
   }, await row.getAttribute('data-id'));
   // Re-processing covers the recorded packets, at 60 Hz. The live run may have more frames:
@@ -338,12 +338,7 @@ test('a demo recording re-processes through a fresh core and is compared with wh
   // from the first recorded packet, so frame times differ by a few tens of ms at first.
   assert.ok(compare.rows.raw_distance_m < 0.25, `raw distances RMS Δ ${compare.rows.raw_distance_m} m`);
   // Re-processing itself is deterministic: twice through fresh cores, the same frames.
-  const twice = await page.evaluate(async (id) => {
-    const rec = await globalThis.uip.library.load(id);
-    const [a, b] = [await globalThis.uip.reprocess(rec), await globalThis.uip.reprocess(rec)];
-    return a.frames.length === b.frames.length && a.frames.every((v, i) => Object.is(v, b.frames[i]));
-  }, await row.getAttribute('data-id'));
-  assert.ok(twice, 're-processing twice gives identical frames');
+  assert.ok(deterministic, 're-processing twice gives identical frames');
   if (process.env.UIP_WRITE_SCREENSHOTS === '1') {
     // README's screenshot: the library with a recording replaying and its re-processing.
     await row.locator('button.rec-replay').click();

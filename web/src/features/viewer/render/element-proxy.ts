@@ -38,10 +38,6 @@ export class ElementProxy extends THREE.EventDispatcher<ProxyEvents> {
   /** The page captured the pointer already (its canvas gets the moves). */
   setPointerCapture(): void {}
   releasePointerCapture(): void {}
-  hasPointerCapture(): boolean {
-    return false;
-  }
-  focus(): void {}
 
   /** Hands a forwarded event to the listeners (the page called preventDefault already). */
   dispatchPointer(fields: PointerFields): void {
