@@ -42,10 +42,10 @@ from typing import Callable
 import numpy as np
 
 from train.body.skeleton import load_body
-from train.layout import ACC, DIST, FPS, HEAD_PELVIS_PAIR, IGNORED_JOINTS, N_SENSORS, ORI, ROOT_SENSOR
+from train.layout import DIST, FPS, HEAD_PELVIS_PAIR, IGNORED_JOINTS, N_SENSORS
 from train.metrics import per_frame_pose_errors, translation_errors
 from train.rotations import quat_wxyz_to_rotmat
-from train.shards import EVAL_KEYS, LIMB_NODES, Clip, drop_node_distances, load_split
+from train.shards import EVAL_KEYS, LIMB_NODES, Clip, drop_node_distances, heading_error, load_split
 
 REPO = Path(__file__).resolve().parents[1]
 KINDS = ("uip", "imu_only", "no_gcn")
@@ -79,37 +79,10 @@ def dropped_rounds(clip: Clip, fraction: float, rng: np.random.Generator) -> np.
     return x
 
 
-def yaw_rotmat(deg: np.ndarray) -> np.ndarray:
-    """(...) angles about the vertical (world y), degrees -> (..., 3, 3)."""
-    c, s = np.cos(np.radians(deg)), np.sin(np.radians(deg))
-    m = np.zeros(np.shape(deg) + (3, 3))
-    m[..., 0, 0], m[..., 0, 2], m[..., 1, 1], m[..., 2, 0], m[..., 2, 2] = c, s, 1.0, -s, c
-    return m
-
-
 def heading_drift(x: np.ndarray, rate_deg_s: np.ndarray) -> np.ndarray:
     """Model input (T, 87) with node k's heading drifting at rate_deg_s[k] (6,) from t = 0."""
-    x = x.copy()
     t = np.arange(len(x)) / FPS
-    acc = x[:, ACC].reshape(-1, N_SENSORS, 3).astype(np.float64)
-    ori = x[:, ORI].reshape(-1, N_SENSORS, 3, 3).astype(np.float64)
-    # World quantities from the root-frame features (layout.py).
-    r_root = ori[:, ROOT_SENSOR]
-    a_root = np.einsum("tij,tj->ti", r_root, acc[:, ROOT_SENSOR])
-    r_w = np.einsum("tij,tkjl->tkil", r_root, ori)
-    a_w = np.einsum("tij,tkj->tki", r_root, acc) + a_root[:, None]
-    r_w[:, ROOT_SENSOR], a_w[:, ROOT_SENSOR] = r_root, a_root
-    drift = yaw_rotmat(t[:, None] * np.asarray(rate_deg_s)[None])  # (T, 6, 3, 3)
-    r_w, a_w = drift @ r_w, np.einsum("tkij,tkj->tki", drift, a_w)
-    # And back into the root frame of the drifted root.
-    r_root, a_root = r_w[:, ROOT_SENSOR], a_w[:, ROOT_SENSOR]
-    ori = np.einsum("tji,tkjl->tkil", r_root, r_w)
-    acc = np.einsum("tji,tkj->tki", r_root, a_w - a_root[:, None])
-    ori[:, ROOT_SENSOR] = r_root
-    acc[:, ROOT_SENSOR] = np.einsum("tji,tj->ti", r_root, a_root)
-    x[:, ACC] = acc.reshape(len(x), -1)
-    x[:, ORI] = ori.reshape(len(x), -1)
-    return x
+    return heading_error(x, t[:, None] * np.asarray(rate_deg_s)[None])
 
 
 def robustness_inputs(clips: list[Clip], seed: int = 0) -> dict[str, list[np.ndarray]]:

@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from train.layout import FPS, HEAD_PELVIS_PAIR, INPUT_DIM, N_PAIRS, PAIRS_OF_SENSOR, REDUCED_JOINTS, SENSORS, DIST
+from train.layout import (ACC, DIST, FPS, HEAD_PELVIS_PAIR, INPUT_DIM, N_PAIRS, N_SENSORS, ORI, PAIRS_OF_SENSOR,
+                          REDUCED_JOINTS, ROOT_SENSOR, SENSORS)
 from train.rotations import quat_wxyz_to_rotmat
 
 # Per-frame keys and their trailing shape (docs/dataset.md).
@@ -114,6 +115,61 @@ def drop_node_distances(model_input: np.ndarray, node: int) -> np.ndarray:
     return x
 
 
+def yaw_rotmat(deg: np.ndarray) -> np.ndarray:
+    """(...) angles about the vertical (world y), degrees -> (..., 3, 3)."""
+    c, s = np.cos(np.radians(deg)), np.sin(np.radians(deg))
+    m = np.zeros(np.shape(deg) + (3, 3))
+    m[..., 0, 0], m[..., 0, 2], m[..., 1, 1], m[..., 2, 0], m[..., 2, 2] = c, s, 1.0, -s, c
+    return m
+
+
+def heading_error(model_input: np.ndarray, yaw_deg: np.ndarray) -> np.ndarray:
+    """Copy of (T, 87) model input whose node k reports its heading off by yaw_deg[t, k] (T, 6).
+
+    What a 6-axis filter gets wrong: with no magnetometer its heading is only as good as
+    the calibration and drifts after it; gravity fixes roll and pitch. The node's world
+    orientation and world acceleration turn together about the vertical, then the
+    features are recomposed in the (equally wrong) root frame; distances are untouched."""
+    x = model_input.copy()
+    acc = x[:, ACC].reshape(-1, N_SENSORS, 3).astype(np.float64)
+    ori = x[:, ORI].reshape(-1, N_SENSORS, 3, 3).astype(np.float64)
+    # World quantities from the root-frame features (layout.py).
+    r_root = ori[:, ROOT_SENSOR]
+    a_root = np.einsum("tij,tj->ti", r_root, acc[:, ROOT_SENSOR])
+    r_w = np.einsum("tij,tkjl->tkil", r_root, ori)
+    a_w = np.einsum("tij,tkj->tki", r_root, acc) + a_root[:, None]
+    r_w[:, ROOT_SENSOR], a_w[:, ROOT_SENSOR] = r_root, a_root
+    err = yaw_rotmat(np.asarray(yaw_deg, dtype=np.float64))  # (T, 6, 3, 3)
+    r_w, a_w = err @ r_w, np.einsum("tkij,tkj->tki", err, a_w)
+    # And back into the root frame of the turned root.
+    r_root, a_root = r_w[:, ROOT_SENSOR], a_w[:, ROOT_SENSOR]
+    ori = np.einsum("tji,tkjl->tkil", r_root, r_w)
+    acc = np.einsum("tji,tkj->tki", r_root, a_w - a_root[:, None])
+    ori[:, ROOT_SENSOR] = r_root
+    acc[:, ROOT_SENSOR] = np.einsum("tji,tj->ti", r_root, a_root)
+    x[:, ACC] = acc.reshape(len(x), -1)
+    x[:, ORI] = ori.reshape(len(x), -1)
+    return x
+
+
+@dataclass
+class HeadingAugment:
+    """Heading errors drawn per training window (see `heading_error`): with probability
+    `prob`, node k is off by o_k + r_k t, o_k uniform in ±offset_deg, r_k in ±rate_deg_s,
+    t from the window's start. Off (prob 0) by default."""
+    prob: float = 0.0
+    offset_deg: float = 15.0
+    rate_deg_s: float = 0.5
+
+    def __call__(self, model_input: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        if self.prob <= 0 or rng.random() >= self.prob:
+            return model_input
+        t = np.arange(len(model_input)) / FPS
+        o = rng.uniform(-self.offset_deg, self.offset_deg, N_SENSORS)
+        r = rng.uniform(-self.rate_deg_s, self.rate_deg_s, N_SENSORS)
+        return heading_error(model_input, o[None] + t[:, None] * r[None]).astype(np.float32)
+
+
 class WindowSampler:
     """Random training windows, clips drawn in proportion to the windows they hold.
 
@@ -122,10 +178,10 @@ class WindowSampler:
     their own batches of `short_len` frames, one such batch for every long one in the ratio
     of their frames, so every frame of the split is seen. Clips under `short_len` are
     skipped. With probability `drop_node_prob` a window loses one limb node's distances, so
-    the model sees what a silent UWB radio gives."""
+    the model sees what a silent UWB radio gives; `heading` adds heading errors."""
 
     def __init__(self, clips: list[Clip], seq_len: int, batch_size: int, seed: int, drop_node_prob: float = 0.0,
-                 device="cpu", short_len: int | None = None):
+                 device="cpu", short_len: int | None = None, heading: HeadingAugment | None = None):
         self.short_len = min(seq_len, short_len or max(1, seq_len // 2))
         self.long = [c for c in clips if c.frames >= seq_len]
         self.short = [c for c in clips if self.short_len <= c.frames < seq_len]
@@ -141,6 +197,7 @@ class WindowSampler:
         self.p_short_clip = self._weights(self.short, self.short_len)
         self.seq_len, self.batch_size, self.drop, self.device = seq_len, batch_size, drop_node_prob, device
         self.rng = np.random.default_rng(seed)
+        self.heading = heading or HeadingAugment()
 
     @staticmethod
     def _weights(clips: list[Clip], length: int) -> np.ndarray | None:
@@ -157,6 +214,7 @@ class WindowSampler:
             w = {k: clip.data[k][s:s + length] for k in TRAIN_KEYS}
             if self.rng.random() < self.drop:
                 w["model_input"] = drop_node_distances(w["model_input"], int(self.rng.choice(LIMB_NODES)))
+            w["model_input"] = self.heading(w["model_input"], self.rng)
             windows.append(w)
         return to_batch(windows, self.device)
 

@@ -26,7 +26,8 @@ import numpy as np
 import torch
 
 from train.model import ModelConfig, ModelKind, UIPModel, pose_losses
-from train.shards import TRAIN_KEYS, WindowSampler, fixed_windows, load_split, split_train_val, to_batch
+from train.shards import (TRAIN_KEYS, HeadingAugment, WindowSampler, fixed_windows, load_split, split_train_val,
+                          to_batch)
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -47,6 +48,9 @@ class TrainConfig:
     seq_len: int = 120  # frames per training window (2 s); LSTMs start from zero state in each
     batch_size: int = 32  # windows per step (paper: 256 sequences, on a GPU)
     drop_node_prob: float = 0.1  # chance a window loses one limb node's distances (robustness)
+    heading_prob: float = 0.0  # chance a window's nodes report wrong headings (shards.HeadingAugment)
+    heading_offset_deg: float = 15.0  # ... each node off by up to this much (calibration error)
+    heading_rate_deg_s: float = 0.5  # ... and drifting by up to this much (6-axis filters do)
     # --- optimisation ----------------------------------------------------------------------
     epochs: int = 12  # an epoch is steps_per_epoch steps
     steps_per_epoch: int = 0  # 0: train frames / (batch_size * seq_len), i.e. each frame once on average
@@ -168,7 +172,9 @@ def train_one(cfg: TrainConfig, kind: str, train_clips, val_clips, device) -> Pa
         opt.load_state_dict(ck["optimizer"])
         step, best, elapsed = ck["step"], ck["best_val_loss"], ck["elapsed_s"]
         print(f"[{kind}] resuming from step {step} (best val {best:.4f})")
-    sampler = WindowSampler(train_clips, cfg.seq_len, cfg.batch_size, cfg.seed + step, cfg.drop_node_prob, device)
+    heading = HeadingAugment(cfg.heading_prob, cfg.heading_offset_deg, cfg.heading_rate_deg_s)
+    sampler = WindowSampler(train_clips, cfg.seq_len, cfg.batch_size, cfg.seed + step, cfg.drop_node_prob, device,
+                            heading=heading)
     steps_per_epoch = cfg.steps_per_epoch or max(1, sampler.frames // (cfg.batch_size * cfg.seq_len))
     fitted = False
     if step > 0:  # resumed: keep the epoch length the run was fitted to

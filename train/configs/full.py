@@ -8,3 +8,4 @@ data_dir = "train/data/train"
 epochs = 12  # ~1 pass over ~0.8 M frames each when the machine is free; fewer, shorter ones if not
 lr_decay_epochs = 4  # x0.33 at epochs 4 and 8 (the paper's 20 epochs scaled to this budget)
 time_budget_min = 55  # per model: 3 x 55 min + loading and validation < 3 h
+heading_prob = 0.5  # half the windows: nodes' headings off by up to 15 deg, drifting up to 0.5 deg/s (train.py)

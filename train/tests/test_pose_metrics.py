@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 
 from train.body.skeleton import forward_kinematics, load_body
-from train.evaluate import distance_noise, dropped_rounds, evaluate, heading_drift, yaw_rotmat
+from train.evaluate import distance_noise, dropped_rounds, evaluate, heading_drift
 from train.layout import DIST, FPS, JOINTS, ORI, PAIRS_OF_SENSOR
 from train.metrics import jitter, per_frame_pose_errors, translation_errors
 from train.rotations import axis_angle_to_rotmat, quat_wxyz_to_rotmat
-from train.shards import Clip, drop_node_distances
+from train.shards import Clip, HeadingAugment, drop_node_distances, yaw_rotmat
 
 BODY = load_body()
 
@@ -115,3 +115,22 @@ def test_heading_drift(clip):
     assert np.allclose(angle, 6.0 * t, atol=1e-2)
     assert np.allclose(ori(one)[:, 1:], ori(x)[:, 1:], atol=1e-5)
     assert np.array_equal(one[:, DIST], x[:, DIST], equal_nan=True)  # UWB does not drift
+
+
+def test_heading_augment(clip):
+    """Training's heading errors: off by default (and then drawing no random numbers, so an
+    unaugmented run samples as before); when on, orientations and accelerations change,
+    distances never, and each node gets an offset within its bound that drifts within its rate."""
+    x = synthetic_clip_record(clip).data["model_input"]
+    rng = np.random.default_rng(0)
+    assert HeadingAugment()(x, rng) is x and rng.random() == np.random.default_rng(0).random()
+    aug = HeadingAugment(prob=1.0, offset_deg=10.0, rate_deg_s=2.0)
+    y = aug(x, np.random.default_rng(1))
+    assert y.dtype == np.float32 and not np.allclose(y[:, ORI], x[:, ORI], atol=1e-3)
+    assert np.array_equal(y[:, DIST], x[:, DIST], equal_nan=True)
+    # The left wrist's orientation relative to the root turns by |o_0 - o_5 + (r_0 - r_5) t| at most 20 + 4 t deg.
+    ori = lambda z: z[:, ORI].reshape(-1, 6, 3, 3)
+    t = np.arange(len(x)) / FPS
+    rel = np.swapaxes(ori(x)[:, 0], -1, -2) @ ori(y)[:, 0]
+    angle = np.degrees(np.arccos(np.clip((np.trace(rel, axis1=-2, axis2=-1) - 1) / 2, -1, 1)))
+    assert angle.max() > 0.1 and np.all(angle <= 20.0 + 4.0 * t + 1e-2)

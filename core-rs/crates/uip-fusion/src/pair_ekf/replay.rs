@@ -11,7 +11,10 @@
 //! its own time goes where it belongs: the filter is restored to the state before it,
 //! the range is fused, and the predictions since (and any other range of the window)
 //! are applied again. This is exact for the EKF (the same steps in the right order) and
-//! adds no output latency; the price is a few replayed prediction steps per range.
+//! adds no output latency. Each logged input keeps the filter as it was before it, so a
+//! late range replays only the steps after its own time (the 40–90 ms of its delay, 3–6
+//! steps), not the whole window: replaying from the window's start made the fusion
+//! 6.6x slower (`npm run bench`, docs/results/performance.md).
 
 use std::collections::VecDeque;
 
@@ -47,16 +50,21 @@ impl Event {
     }
 }
 
+/// One logged input and the filter as it was before it.
+#[derive(Debug, Clone, PartialEq)]
+struct Logged {
+    before: PairEkf,
+    event: Event,
+}
+
 /// A [`PairEkf`] on a time line, fusing ranges at their own time (module docs).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReplayPairEkf {
-    /// State before the oldest logged event.
-    anchor: PairEkf,
-    /// Time of `anchor`, s.
+    /// Time of the state before the oldest logged input, s.
     anchor_time_s: f64,
-    /// Inputs since the anchor, in time order.
-    events: VecDeque<Event>,
-    /// `anchor` with every event applied: the filter as of `time_s`.
+    /// Inputs since the anchor, in time order, each with the state before it.
+    events: VecDeque<Logged>,
+    /// The filter with every logged input applied: as of `time_s`.
     current: PairEkf,
     /// Time of the newest prediction, s.
     time_s: f64,
@@ -68,7 +76,7 @@ impl ReplayPairEkf {
     /// Starts the time line at `time_s` with `filter`.
     #[must_use]
     pub fn new(filter: PairEkf, time_s: f64) -> Self {
-        ReplayPairEkf { anchor: filter.clone(), anchor_time_s: time_s, events: VecDeque::new(), current: filter, time_s, stale_ranges: 0 }
+        ReplayPairEkf { anchor_time_s: time_s, events: VecDeque::new(), current: filter, time_s, stale_ranges: 0 }
     }
 
     /// The filter as of the newest prediction.
@@ -94,8 +102,9 @@ impl ReplayPairEkf {
     pub fn predict_to(&mut self, time_s: f64, acc_i_world_mps2: DVec3, acc_j_world_mps2: DVec3) -> Result<(), EkfError> {
         let dt = time_s - self.time_s;
         let event = Event::Predict { t_end: time_s, dt, acc_i: acc_i_world_mps2, acc_j: acc_j_world_mps2 };
+        let before = self.current.clone();
         event.apply(&mut self.current)?;
-        self.events.push_back(event);
+        self.events.push_back(Logged { before, event });
         self.time_s = time_s;
         self.trim();
         Ok(())
@@ -110,56 +119,60 @@ impl ReplayPairEkf {
     /// fused at once; within [`REPLAY_WINDOW_S`] before it, at its own time (module
     /// docs); older, on arrival. Returns the range's own outcome.
     pub fn update_range(&mut self, time_s: f64, distance_m: f64, variance_m2: f64) -> Result<UpdateOutcome, EkfError> {
-        let first_later = self.events.iter().position(|e| e.time() > time_s);
+        let first_later = self.events.iter().position(|l| l.event.time() > time_s);
         let (Some(at), true) = (first_later, time_s >= self.anchor_time_s) else {
             // Nothing to replay (in time), or too old to place: fuse now.
             if time_s < self.anchor_time_s {
                 self.stale_ranges += 1;
             }
             let t = time_s.max(self.time_s);
+            let before = self.current.clone();
             let outcome = self.current.update_range(distance_m, variance_m2)?;
-            self.events.push_back(Event::Range { t, distance_m, variance_m2 });
+            self.events.push_back(Logged { before, event: Event::Range { t, distance_m, variance_m2 } });
             return Ok(outcome);
         };
-        let mut events: Vec<Event> = self.events.iter().copied().collect();
+        // Only the inputs from `at` on are replayed, from the state logged before them.
+        let mut events: Vec<Event> = self.events.range(at..).map(|l| l.event).collect();
+        let mut replayed = self.events[at].before.clone();
         // A prediction step spanning the range's time is split there.
-        let mut insert = at;
-        if let Event::Predict { t_end, dt, acc_i, acc_j } = events[at] {
+        let mut insert = 0;
+        if let Event::Predict { t_end, dt, acc_i, acc_j } = events[0] {
             let t_start = t_end - dt;
             if time_s > t_start {
-                events[at] = Event::Predict { t_end: time_s, dt: time_s - t_start, acc_i, acc_j };
-                events.insert(at + 1, Event::Predict { t_end, dt: t_end - time_s, acc_i, acc_j });
-                insert = at + 1;
+                events[0] = Event::Predict { t_end: time_s, dt: time_s - t_start, acc_i, acc_j };
+                events.insert(1, Event::Predict { t_end, dt: t_end - time_s, acc_i, acc_j });
+                insert = 1;
             }
         }
         events.insert(insert, Event::Range { t: time_s, distance_m, variance_m2 });
-        let mut replayed = self.anchor.clone();
+        let mut logged = Vec::with_capacity(events.len());
         let mut outcome = None;
-        for (k, e) in events.iter().enumerate() {
+        for (k, event) in events.into_iter().enumerate() {
+            let before = replayed.clone();
             // Replayed steps fail only where they failed the first time (their inputs
             // were checked then); such a step is skipped again.
-            match e.apply(&mut replayed) {
+            match event.apply(&mut replayed) {
                 Ok(o) if k == insert => outcome = o,
                 Err(err) if k == insert => return Err(err),
                 _ => {}
             }
+            logged.push(Logged { before, event });
         }
         let q_ij = self.current.relative_orientation();
         self.current = replayed;
         self.current.restore_relative_orientation(q_ij);
-        self.events = events.into();
+        self.events.truncate(at);
+        self.events.extend(logged);
         outcome.ok_or(EkfError::Diverged)
     }
 
-    /// Moves events older than the window into the anchor.
+    /// Forgets inputs older than the window: the oldest kept one's `before` is the anchor.
     fn trim(&mut self) {
-        while let Some(e) = self.events.front() {
-            if e.time() >= self.time_s - REPLAY_WINDOW_S {
+        while let Some(l) = self.events.front() {
+            if l.event.time() >= self.time_s - REPLAY_WINDOW_S {
                 break;
             }
-            let e = *e;
-            let _ = e.apply(&mut self.anchor);
-            self.anchor_time_s = e.time();
+            self.anchor_time_s = l.event.time();
             self.events.pop_front();
         }
     }
