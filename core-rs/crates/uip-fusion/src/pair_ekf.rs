@@ -471,8 +471,10 @@ impl PairEkf {
                 q.0[k][k] = rw;
             }
         }
-        let p = propagate(&self.p, dt_s, decay).add(&q).symmetrized();
-        if !x.is_finite() || !v.is_finite() || !p.looks_like_covariance() {
+        let Some(p) = propagate(&self.p, dt_s, decay).add(&q).symmetrized_covariance() else {
+            return Err(EkfError::Diverged);
+        };
+        if !x.is_finite() || !v.is_finite() {
             return Err(EkfError::Diverged);
         }
         self.x = x;
@@ -527,8 +529,7 @@ impl PairEkf {
                 row[j] = a[j][0] * r[0] + a[j][1] * r[1] + a[j][2] * r[2];
             }
         }
-        let p = Covariance::from_rows(m).symmetrized();
-        if p.looks_like_covariance() {
+        if let Some(p) = Covariance::from_rows(m).symmetrized_covariance() {
             self.p = p;
         }
     }
@@ -753,12 +754,13 @@ impl PairEkf {
             return Err(EkfError::Diverged);
         }
         let k = ph.map(|v| v / s);
-        let a = Covariance::identity().add(&Covariance::outer(&k, h, -1.0));
-        let p = a.mul(&self.p).mul(&a.transpose()).add(&Covariance::outer(&k, &k, variance)).symmetrized();
+        let Some(p) = self.p.joseph_update(&k, h, variance).symmetrized_covariance() else {
+            return Err(EkfError::Diverged);
+        };
         let x = self.x + innovation * DVec3::new(k[0], k[1], k[2]);
         let v = self.v + innovation * DVec3::new(k[3], k[4], k[5]);
         let b = self.b + innovation * DVec3::new(k[6], k[7], k[8]);
-        if !x.is_finite() || !v.is_finite() || !b.is_finite() || !p.looks_like_covariance() {
+        if !x.is_finite() || !v.is_finite() || !b.is_finite() {
             return Err(EkfError::Diverged);
         }
         self.x = x;

@@ -139,6 +139,52 @@ impl<const N: usize> Mat<N> {
         m
     }
 
+    /// The symmetrized matrix when it can be a covariance (finite, non-negative
+    /// diagonal), else `None`: [`Mat::symmetrized`] and [`Mat::looks_like_covariance`]
+    /// in one pass, for the filter's per-step check (symmetry then holds by construction).
+    #[must_use]
+    pub fn symmetrized_covariance(&self) -> Option<Self> {
+        let mut m = *self;
+        let mut ok = true;
+        for i in 0..N {
+            ok &= self.0[i][i].is_finite() && self.0[i][i] >= 0.0;
+            for j in i + 1..N {
+                let a = 0.5 * (self.0[i][j] + self.0[j][i]);
+                ok &= a.is_finite();
+                m.0[i][j] = a;
+                m.0[j][i] = a;
+            }
+        }
+        ok.then_some(m)
+    }
+
+    /// Joseph-form measurement update `(I − k hᵀ) P (I − k hᵀ)ᵀ + r k kᵀ` of `P = self`,
+    /// by its rank-one structure: `M = P − k (hᵀP)`, then `M − (M h) kᵀ + r k kᵀ`, O(N²)
+    /// instead of two dense O(N³) products (the hot path of every range update). Still the
+    /// congruence plus a PSD term, so it keeps the Joseph form's robustness to rounding.
+    #[must_use]
+    pub fn joseph_update(&self, k: &Vector<N>, h: &Vector<N>, r: f64) -> Self {
+        let mut ht_p = [0.0; N]; // hᵀ P
+        for (row, hi) in self.0.iter().zip(h) {
+            for (o, e) in ht_p.iter_mut().zip(row) {
+                *o += hi * e;
+            }
+        }
+        let mut m = *self;
+        for (row, ki) in m.0.iter_mut().zip(k) {
+            for (e, c) in row.iter_mut().zip(&ht_p) {
+                *e -= ki * c;
+            }
+        }
+        for (row, ki) in m.0.iter_mut().zip(k) {
+            let mh: f64 = row.iter().zip(h).map(|(e, hj)| e * hj).sum();
+            for (e, kj) in row.iter_mut().zip(k) {
+                *e += (r * ki - mh) * kj;
+            }
+        }
+        m
+    }
+
     /// True when every element is finite.
     #[must_use]
     pub fn is_finite(&self) -> bool {
@@ -188,8 +234,36 @@ mod tests {
         assert!(o.looks_like_covariance());
         assert!(!a.looks_like_covariance());
         assert!(a.symmetrized().symmetrized() == a.symmetrized());
+        assert_eq!(o.symmetrized_covariance(), Some(o.symmetrized()));
+        let mut neg = o;
+        neg.0[2][2] = -1.0;
+        assert_eq!(neg.symmetrized_covariance(), None);
+        let mut nan = o;
+        nan.0[1][4] = f64::NAN;
+        assert_eq!(nan.symmetrized_covariance(), None);
         let mut m = Mat::<9>::ZERO;
         m.set_block(6, 3, [DVec3::X, DVec3::Y, DVec3::Z]);
         assert_eq!((m.get(6, 3), m.get(7, 4), m.get(8, 5), m.get(6, 4)), (1.0, 1.0, 1.0, 0.0));
+    }
+
+    #[test]
+    fn joseph_update_equals_the_dense_products() {
+        // A covariance (A Aᵀ + I) and a Kalman gain for a scalar measurement h.
+        let a = sample();
+        let p = a.mul(&a.transpose()).add(&Mat::identity());
+        let h = [0.3, -0.8, 0.5, 0.0, 0.1, 0.0];
+        let r = 0.04;
+        let ph = p.mul_vec(&h);
+        let s = p.quadratic_form(&h) + r;
+        let k = ph.map(|v| v / s);
+        let i_kh = Mat::identity().add(&Mat::outer(&k, &h, -1.0));
+        let dense = i_kh.mul(&p).mul(&i_kh.transpose()).add(&Mat::outer(&k, &k, r));
+        let fast = p.joseph_update(&k, &h, r);
+        let scale = p.0.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+        for i in 0..6 {
+            for j in 0..6 {
+                assert!((fast.0[i][j] - dense.0[i][j]).abs() < 1e-12 * scale, "({i}, {j}): {} vs {}", fast.0[i][j], dense.0[i][j]);
+            }
+        }
     }
 }
