@@ -52,6 +52,7 @@ class ModelConfig:
     dropout: float = 0.4  # between LSTM layers (reference: 0.4)
     gcn_hidden: int = 64  # DA-GCN node feature width
     gcn_blocks: int = 2  # DA-GCN residual blocks (two graph convolutions each)
+    gcn_prior: bool = False  # DA-GCN nodes also hold the LSTM branch's (detached) position estimate
     acc_low: float = 2.0  # m/s^2: at or below, leaf position from the GCN only (Eq. 8)
     acc_high: float = 8.0  # m/s^2: at or above, from the LSTM only
     gate_window: int = 15  # frames (0.25 s) of past |a| averaged for the gate; causal
@@ -173,12 +174,17 @@ class DistanceGraphConv(nn.Module):
 
 
 class DAGCN(nn.Module):
-    """Branch 2: per frame, node features = orientations (9), edges = 1/(1+d) -> P_s (5, 3)."""
+    """Branch 2: per frame, node features = orientations (9), edges = 1/(1+d) -> P_s (5, 3).
+
+    With `gcn_prior` each node also holds the LSTM branch's estimate of its position (the
+    pelvis: 0), so the graph corrects that estimate to fit the distances instead of placing
+    the sensors from orientations alone: one frame of orientations leaves the spine bend
+    and the elbow swivel open, which the LSTM narrows from the motion."""
 
     def __init__(self, cfg: ModelConfig):
         super().__init__()
         f = cfg.gcn_hidden
-        self.inp = DistanceGraphConv(9, f)
+        self.inp = DistanceGraphConv(9 + (3 if cfg.gcn_prior else 0), f)
         self.blocks = nn.ModuleList(nn.ModuleList([DistanceGraphConv(f, f), DistanceGraphConv(f, f)])
                                     for _ in range(cfg.gcn_blocks))
         self.norms = nn.ModuleList(nn.LayerNorm(f) for _ in range(1 + 2 * cfg.gcn_blocks))
@@ -190,10 +196,11 @@ class DAGCN(nn.Module):
         self.register_buffer("scatter", scatter, persistent=False)
         self.register_buffer("eye", torch.eye(N_SENSORS), persistent=False)
 
-    def forward(self, ori: torch.Tensor, e_pairs: torch.Tensor) -> torch.Tensor:
+    def forward(self, ori: torch.Tensor, e_pairs: torch.Tensor, prior: torch.Tensor | None = None) -> torch.Tensor:
         b, t, _ = e_pairs.shape
         e = (e_pairs @ self.scatter).reshape(b, t, N_SENSORS, N_SENSORS) + self.eye  # (B, T, 6, 6)
-        h = F.relu(self.norms[0](self.inp(ori, e)))  # (B, T, 6, f)
+        nodes = ori if prior is None else torch.cat([ori, torch.cat([prior, torch.zeros_like(prior[..., :1, :])], -2)], -1)
+        h = F.relu(self.norms[0](self.inp(nodes, e)))  # (B, T, 6, f)
         for k, (g1, g2) in enumerate(self.blocks):
             y = F.relu(self.norms[1 + 2 * k](g1(h, e)))
             h = h + F.relu(self.norms[2 + 2 * k](g2(y, e)))  # residual
@@ -298,7 +305,7 @@ class UIPModel(nn.Module):
 
         # Branch 2 (UIP only): DA-GCN -> P_s, fused by each leaf's own acceleration (Eq. 8).
         if self.gcn is not None:
-            p_s = self.gcn(ori, e_pairs)  # (B, T, 5, 3)
+            p_s = self.gcn(ori, e_pairs, p_t.detach() if self.cfg.gcn_prior else None)  # (B, T, 5, 3)
             w, new["gate_hist"] = self.gate(leaf_acc_magnitude(acc), s["gate_hist"])  # (B, T, 5)
             out.update(p_gcn=p_s, gate=w, p_fused=w[..., None] * p_t + (1.0 - w[..., None]) * p_s)
 
