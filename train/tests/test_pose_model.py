@@ -6,7 +6,7 @@ import torch
 
 from train.layout import ACC, DIST, N_REDUCED, PAIRS_OF_SENSOR
 from train.model import (DAGCN, ModelConfig, UIPModel, distance_aware_loss, accumulated_velocity_loss,
-                         pairwise_distances, rot6d_to_rotmat, rotmat_to_quat_wxyz)
+                         edge_inputs, pairwise_distances, rot6d_to_rotmat, rotmat_to_quat_wxyz, split_input)
 from train.rotations import axis_angle_to_rotmat, rotmat_to_quat_wxyz as np_rotmat_to_quat
 from train.tests.conftest import tiny_model
 
@@ -170,3 +170,26 @@ def test_accumulated_velocity_loss_weighs_bias_over_noise():
     assert float(accumulated_velocity_loss(v, v)) == 0.0
     # A constant error of 0.1 over n frames sums to 0.1 n: (0.1 n)^2 / n = 0.01 n, averaged over n = 1, 3, 9, 27.
     assert abs(float(bias) - 0.01 * np.mean([1, 3, 9, 27])) < 1e-6
+
+
+def test_gcn_prior_streams_like_the_sequence_and_reads_the_lstm_estimate(clip):
+    """gcn_prior: the GCN's nodes hold the LSTM's positions. Streaming still equals the
+    sequence, the GCN output depends on that estimate, and no GCN gradient reaches the LSTM."""
+    model = tiny_model("uip", gcn_prior=True).double()
+    x = as_input(clip, 40).double()
+    with torch.no_grad():
+        seq, _ = model(x)
+        state, frames = model.initial_state(1), []
+        for t in range(x.shape[1]):
+            o, state = model(x[:, t:t + 1], state)
+            frames.append(o)
+        stream = torch.cat([f["rot_local"] for f in frames], 1)
+        assert torch.allclose(seq["rot_local"], stream, atol=1e-10)
+    _, ori, dist = split_input(x)
+    e, p = edge_inputs(dist), seq["p_lstm"]
+    with torch.no_grad():
+        assert torch.allclose(model.gcn(ori, e, p), seq["p_gcn"])
+        assert not torch.allclose(model.gcn(ori, e, p + 0.5), seq["p_gcn"])
+    out, _ = model(x)
+    out["p_gcn"].sum().backward()
+    assert all(q.grad is None or q.grad.abs().max() == 0 for q in model.pos_lstm.parameters())
