@@ -52,7 +52,7 @@ class ModelConfig:
     dropout: float = 0.4  # between LSTM layers (reference: 0.4)
     gcn_hidden: int = 64  # DA-GCN node feature width
     gcn_blocks: int = 2  # DA-GCN residual blocks (two graph convolutions each)
-    gcn_prior: bool = False  # DA-GCN nodes also hold the LSTM branch's (detached) position estimate
+    gcn_prior: bool = False  # DA-GCN corrects the LSTM branch's (detached) position estimate (DAGCN)
     acc_low: float = 2.0  # m/s^2: at or below, leaf position from the GCN only (Eq. 8)
     acc_high: float = 8.0  # m/s^2: at or above, from the LSTM only
     gate_window: int = 15  # frames (0.25 s) of past |a| averaged for the gate; causal
@@ -177,9 +177,12 @@ class DAGCN(nn.Module):
     """Branch 2: per frame, node features = orientations (9), edges = 1/(1+d) -> P_s (5, 3).
 
     With `gcn_prior` each node also holds the LSTM branch's estimate of its position (the
-    pelvis: 0), so the graph corrects that estimate to fit the distances instead of placing
-    the sensors from orientations alone: one frame of orientations leaves the spine bend
-    and the elbow swivel open, which the LSTM narrows from the motion."""
+    pelvis: 0) and the graph outputs a correction to it, P_s = P_t + GCN(...), so it fits
+    that estimate to the distances instead of placing the sensors from orientations alone:
+    one frame of orientations leaves the spine bend and the elbow swivel open, which the
+    LSTM narrows from the motion. (Trained from orientations alone, the GCN's leaves stayed
+    twice as far off as the LSTM's, 0.16 against 0.07 head-pelvis units at step 776, and
+    given the estimate as a plain input it did not even learn to pass it through.)"""
 
     def __init__(self, cfg: ModelConfig):
         super().__init__()
@@ -189,6 +192,9 @@ class DAGCN(nn.Module):
                                     for _ in range(cfg.gcn_blocks))
         self.norms = nn.ModuleList(nn.LayerNorm(f) for _ in range(1 + 2 * cfg.gcn_blocks))
         self.out = DistanceGraphConv(f, 3)  # linear output: no norm, no ReLU (reference defect)
+        if cfg.gcn_prior:  # a correction starts near zero: P_s starts at the LSTM's estimate
+            with torch.no_grad():
+                self.out.w.mul_(0.1)
         # Pair k = (i, j) writes e_k to [i, j] and [j, i]; the diagonal is 1/(1 + 0).
         scatter = torch.zeros(N_PAIRS, N_SENSORS * N_SENSORS)
         for k, (i, j) in enumerate(PAIRS):
@@ -204,7 +210,8 @@ class DAGCN(nn.Module):
         for k, (g1, g2) in enumerate(self.blocks):
             y = F.relu(self.norms[1 + 2 * k](g1(h, e)))
             h = h + F.relu(self.norms[2 + 2 * k](g2(y, e)))  # residual
-        return self.out(h, e)[..., :N_LEAVES, :]  # (B, T, 5, 3); the pelvis node is the origin
+        p = self.out(h, e)[..., :N_LEAVES, :]  # (B, T, 5, 3); the pelvis node is the origin
+        return p if prior is None else prior + p
 
 
 class AccelerationGate(nn.Module):

@@ -70,7 +70,7 @@ class TrainConfig:
     dropout: float = 0.4  # (reference: 0.4)
     gcn_hidden: int = 64
     gcn_blocks: int = 2
-    gcn_prior: bool = False  # GCN nodes also hold the LSTM's position estimate (model.DAGCN)
+    gcn_prior: bool = False  # the GCN corrects the LSTM's position estimate (model.DAGCN)
     gate_window: int = 15  # frames of past |a| for the fusion gate
     # --- loss ------------------------------------------------------------------------------
     dist_lambda: float = 0.01  # lambda of the distance-aware loss (paper Eq. 9)
