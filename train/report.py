@@ -150,10 +150,12 @@ def render_card(res: dict, runs: Path, sidecar: dict) -> str:
     u = res["models"]["uip"]
     i = res["models"].get("imu_only")
     w = json.loads((runs / "uip" / "wall_time.json").read_text()) if (runs / "uip" / "wall_time.json").is_file() else None
+    gcn = ("a distance-aware GCN branch that corrects the LSTM's positions to the distances"
+           if sidecar.get("model_args", {}).get("gcn_prior") else "a distance-aware GCN branch")
     lines = [
         "# Model card: `uip.onnx`", "",
-        "The Ultra Inertial Poser network (paper §3.3; `train/model.py`): an LSTM branch and a distance-aware GCN "
-        "branch give the five leaf sensors' positions, fused by each leaf's own acceleration (Eq. 8); a kinematics "
+        f"The Ultra Inertial Poser network (paper §3.3; `train/model.py`): an LSTM branch and {gcn} "
+        "give the five leaf sensors' positions, fused by each leaf's own acceleration (Eq. 8); a kinematics "
         "decoder gives 15 reduced joints' local rotations (6D), the root velocity and foot contacts; translation "
         "is integrated from contacts and velocity. Causal, streaming: one ONNX step takes any number of frames "
         "with its recurrent state in and out (`uip.json` lists inputs, outputs and state).", "",
@@ -186,9 +188,17 @@ def render_card(res: dict, runs: Path, sidecar: dict) -> str:
     if i:
         lines.append(f"| IMU only (baseline) | {i['sip_err_deg']:.2f} | {i['angle_err_deg']:.2f} | {i['pos_err_cm']:.2f} | {i['jitter_km_s3']:.3f} | {i['trans_err_2m_m']:.3f} |")
     lines += ["", "## Limits", ""]
-    if i and u["pos_err_cm"] >= i["pos_err_cm"]:
-        lines.append("- On this simulated test split it does **not** beat the IMU-only baseline (the distances add little "
-                     "where simulated orientations barely drift); `docs/results/pose.md` says by how much and why.")
+    if i:
+        names = {"sip_err_deg": "SIP error", "pos_err_cm": "position error", "jitter_km_s3": "jitter"}
+        better = [n for k, n in names.items() if u[k] < i[k]]
+        worse = [n for k, n in names.items() if u[k] >= i[k]]
+        if worse:
+            lines.append(f"- On this simulated test split it does **not** beat the IMU-only baseline on {', '.join(worse)}"
+                         + (f" (it does on {', '.join(better)})" if better else "")
+                         + "; `docs/results/pose.md` says by how much and why.")
+        else:
+            lines.append("- It beats the IMU-only baseline on SIP error, position error and jitter on this simulated test "
+                         "split, by less than the paper's real-data margins; `docs/results/pose.md` has the figures.")
     lines += [
               "- Trained and tested on simulated sensors (real mocap, simulated IMU/UWB); not yet on real hardware.",
               "- The root translation drifts (see the translation errors); the pose is what this model is for.",
