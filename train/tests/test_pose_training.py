@@ -134,3 +134,14 @@ def test_evaluate_checkpoint_and_onnx_agree(tiny_run, tmp_path):
     onnx = evaluate.main(["--model", str(tmp_path / "onnx"), "--shards", str(data), "--models", "uip", "--max-clips", "1"])
     for k in ("sip_err_deg", "pos_err_cm", "jitter_km_s3"):
         assert onnx["models"]["uip"][k] == pytest.approx(ref["models"]["uip"][k], abs=1e-3)
+
+
+def test_branch_errors_of_the_tiny_run(tiny_run):
+    """train.branches: per-branch leaf errors on the run's own validation windows; the fused
+    positions are the gate's mix of the two branches, so their error is at most the two branches' summed."""
+    from train.branches import branch_errors
+    _, data, run_dir, _ = tiny_run
+    res = branch_errors(str(run_dir / "best.pt"), str(data))
+    assert res["windows"] > 0 and set(res) >= {"p_lstm", "p_gcn", "p_fused", "gate"}
+    assert res["p_fused"]["mean"] <= res["p_lstm"]["mean"] + res["p_gcn"]["mean"] + 1e-6
+    assert 0.0 <= res["gate"]["gcn_only"] <= 1.0 and len(res["p_gcn"]["per_leaf"]) == 5
