@@ -192,9 +192,11 @@ def render_card(res: dict, runs: Path, sidecar: dict) -> str:
         names = {"sip_err_deg": "SIP error", "pos_err_cm": "position error", "jitter_km_s3": "jitter"}
         better = [n for k, n in names.items() if u[k] < i[k]]
         worse = [n for k, n in names.items() if u[k] >= i[k]]
+        def listed(xs):
+            return xs[0] if len(xs) == 1 else ", ".join(xs[:-1]) + " and " + xs[-1]
         if worse:
-            lines.append(f"- On this simulated test split it does **not** beat the IMU-only baseline on {', '.join(worse)}"
-                         + (f" (it does on {', '.join(better)})" if better else "")
+            lines.append(f"- On this simulated test split it does **not** beat the IMU-only baseline on {listed(worse)}"
+                         + (f" (it does on {listed(better)})" if better else "")
                          + "; `docs/results/pose.md` says by how much and why.")
         else:
             lines.append("- It beats the IMU-only baseline on SIP error, position error and jitter on this simulated test "

@@ -15,7 +15,7 @@ def result(uip: dict, imu: dict) -> dict:
 def test_card_names_the_metrics_uip_loses_on(tmp_path: Path):
     card = render_card(result({"sip_err_deg": 25.0, "pos_err_cm": 12.0, "jitter_km_s3": 0.30},
                               {"sip_err_deg": 26.0, "pos_err_cm": 11.0, "jitter_km_s3": 0.32}), tmp_path, SIDECAR)
-    assert "does **not** beat the IMU-only baseline on position error (it does on SIP error, jitter)" in card
+    assert "does **not** beat the IMU-only baseline on position error (it does on SIP error and jitter)" in card
     assert "corrects the LSTM's positions" in card
 
 
