@@ -37,6 +37,17 @@ def test_output_and_state_shapes(kind):
     assert torch.allclose(torch.linalg.det(r), torch.ones(r.shape[:-2]), atol=1e-5)
 
 
+def sequence_and_stream(model, x):
+    """The model over x at once, and frame by frame with the state passed along."""
+    with torch.no_grad():
+        seq, seq_state = model(x)
+        state, frames = model.initial_state(1), []
+        for t in range(x.shape[1]):
+            o, state = model(x[:, t:t + 1], state)
+            frames.append(o)
+    return seq, seq_state, frames, state
+
+
 @pytest.mark.parametrize("kind", KINDS)
 def test_streaming_equals_sequence(kind, clip):
     # float64: the check is about semantics (state handling), not float32 rounding, which
@@ -44,12 +55,7 @@ def test_streaming_equals_sequence(kind, clip):
     model = tiny_model(kind).double()
     x = as_input(clip, 60).double()
     x[0, 30:45, DIST.start + 3] = float("nan")  # a pair without measurements for a while
-    with torch.no_grad():
-        seq, seq_state = model(x)
-        state, frames = model.initial_state(1), []
-        for t in range(x.shape[1]):
-            o, state = model(x[:, t:t + 1], state)
-            frames.append(o)
+    seq, seq_state, frames, state = sequence_and_stream(model, x)
     for key in ("p_lstm", "p_fused", "rot_local", "contact_prob", "root_delta", "root_pos"):
         stream = torch.cat([f[key] for f in frames], 1)
         assert torch.allclose(seq[key], stream, atol=1e-10), f"{key}: {float((seq[key] - stream).abs().max())}"
@@ -177,14 +183,8 @@ def test_gcn_prior_streams_like_the_sequence_and_reads_the_lstm_estimate(clip):
     sequence, the GCN output depends on that estimate, and no GCN gradient reaches the LSTM."""
     model = tiny_model("uip", gcn_prior=True).double()
     x = as_input(clip, 40).double()
-    with torch.no_grad():
-        seq, _ = model(x)
-        state, frames = model.initial_state(1), []
-        for t in range(x.shape[1]):
-            o, state = model(x[:, t:t + 1], state)
-            frames.append(o)
-        stream = torch.cat([f["rot_local"] for f in frames], 1)
-        assert torch.allclose(seq["rot_local"], stream, atol=1e-10)
+    seq, _, frames, _ = sequence_and_stream(model, x)
+    assert torch.allclose(seq["rot_local"], torch.cat([f["rot_local"] for f in frames], 1), atol=1e-10)
     _, ori, dist = split_input(x)
     e, p = edge_inputs(dist), seq["p_lstm"]
     with torch.no_grad():
