@@ -179,7 +179,7 @@ def test_accumulated_velocity_loss_weighs_bias_over_noise():
 
 
 def test_gcn_prior_streams_like_the_sequence_and_reads_the_lstm_estimate(clip):
-    """gcn_prior: the GCN's nodes hold the LSTM's positions. Streaming still equals the
+    """gcn_prior: the GCN corrects the LSTM's positions. Streaming still equals the
     sequence, the GCN output depends on that estimate, and no GCN gradient reaches the LSTM."""
     model = tiny_model("uip", gcn_prior=True).double()
     x = as_input(clip, 40).double()
