@@ -173,6 +173,26 @@ class DistanceGraphConv(nn.Module):
         return own * h_self + (c * (1.0 - self.eye)) @ h_nb + self.bias  # Eq. 7
 
 
+_PAIR_I = [i for i, _ in PAIRS]
+_PAIR_J = [j for _, j in PAIRS]
+_PULL_SIGN = torch.zeros(N_SENSORS, N_PAIRS)  # +1 at (i, k), -1 at (j, k) for pair k = (i, j)
+for _k, (_i, _j) in enumerate(PAIRS):
+    _PULL_SIGN[_i, _k], _PULL_SIGN[_j, _k] = 1.0, -1.0
+
+
+def distance_pull(pts: torch.Tensor, dist: torch.Tensor) -> torch.Tensor:
+    """(B, T, 6, 3) estimated node positions, (B, T, 15) measured distances (same units, NaN
+    = missing) -> (B, T, 6, 3): per node, the sum over its pairs of (measured - estimated
+    distance) times the unit vector from its partner to it: the way the measurements would
+    move it (a missing distance pulls nowhere)."""
+    diff = pts[..., _PAIR_I, :] - pts[..., _PAIR_J, :]  # (B, T, 15, 3) from j to i
+    length = (diff.pow(2).sum(-1, keepdim=True) + 1e-9).sqrt()
+    ok = torch.isfinite(dist)
+    residual = torch.where(ok, dist, torch.zeros_like(dist)) - length[..., 0]
+    residual = torch.where(ok, residual, torch.zeros_like(residual))  # (B, T, 15)
+    return _PULL_SIGN.to(pts.dtype) @ (residual[..., None] * diff / length)  # (6, 15) @ (B, T, 15, 3)
+
+
 class DAGCN(nn.Module):
     """Branch 2: per frame, node features = orientations (9), edges = 1/(1+d) -> P_s (5, 3).
 
@@ -182,12 +202,18 @@ class DAGCN(nn.Module):
     one frame of orientations leaves the spine bend and the elbow swivel open, which the
     LSTM narrows from the motion. (Trained from orientations alone, the GCN's leaves stayed
     twice as far off as the LSTM's, 0.16 against 0.07 head-pelvis units at step 776, and
-    given the estimate as a plain input it did not even learn to pass it through.)"""
+    given the estimate as a plain input it did not even learn to pass it through.)
+
+    Each node then also holds the pull of the distances on it (`distance_pull`): the sum
+    over its pairs of (measured - estimated distance) along the unit vector between the
+    two estimated positions, i.e. which way the measurements disagree with the estimate.
+    Given only 1/(1+d) edges, the networks did not read the distances at all: perfect
+    distances at test changed no figure of theirs (pose.md)."""
 
     def __init__(self, cfg: ModelConfig):
         super().__init__()
         f = cfg.gcn_hidden
-        self.inp = DistanceGraphConv(9 + (3 if cfg.gcn_prior else 0), f)
+        self.inp = DistanceGraphConv(9 + (6 if cfg.gcn_prior else 0), f)
         self.blocks = nn.ModuleList(nn.ModuleList([DistanceGraphConv(f, f), DistanceGraphConv(f, f)])
                                     for _ in range(cfg.gcn_blocks))
         self.norms = nn.ModuleList(nn.LayerNorm(f) for _ in range(1 + 2 * cfg.gcn_blocks))
@@ -202,10 +228,17 @@ class DAGCN(nn.Module):
         self.register_buffer("scatter", scatter, persistent=False)
         self.register_buffer("eye", torch.eye(N_SENSORS), persistent=False)
 
-    def forward(self, ori: torch.Tensor, e_pairs: torch.Tensor, prior: torch.Tensor | None = None) -> torch.Tensor:
+    def forward(self, ori: torch.Tensor, e_pairs: torch.Tensor, prior: torch.Tensor | None = None,
+                dist: torch.Tensor | None = None) -> torch.Tensor:
+        """ori (B, T, 6, 9), e_pairs (B, T, 15); with gcn_prior also prior (B, T, 5, 3), the
+        LSTM's leaf positions, and dist (B, T, 15), the normalised distances (NaN: missing)."""
         b, t, _ = e_pairs.shape
         e = (e_pairs @ self.scatter).reshape(b, t, N_SENSORS, N_SENSORS) + self.eye  # (B, T, 6, 6)
-        nodes = ori if prior is None else torch.cat([ori, torch.cat([prior, torch.zeros_like(prior[..., :1, :])], -2)], -1)
+        if prior is None:
+            nodes = ori
+        else:
+            pts = torch.cat([prior, torch.zeros_like(prior[..., :1, :])], -2)  # (B, T, 6, 3), pelvis at 0
+            nodes = torch.cat([ori, pts, distance_pull(pts, dist)], -1)
         h = F.relu(self.norms[0](self.inp(nodes, e)))  # (B, T, 6, f)
         for k, (g1, g2) in enumerate(self.blocks):
             y = F.relu(self.norms[1 + 2 * k](g1(h, e)))
@@ -312,7 +345,7 @@ class UIPModel(nn.Module):
 
         # Branch 2 (UIP only): DA-GCN -> P_s, fused by each leaf's own acceleration (Eq. 8).
         if self.gcn is not None:
-            p_s = self.gcn(ori, e_pairs, p_t.detach() if self.cfg.gcn_prior else None)  # (B, T, 5, 3)
+            p_s = self.gcn(ori, e_pairs, *((p_t.detach(), dist) if self.cfg.gcn_prior else ()))  # (B, T, 5, 3)
             w, new["gate_hist"] = self.gate(leaf_acc_magnitude(acc), s["gate_hist"])  # (B, T, 5)
             out.update(p_gcn=p_s, gate=w, p_fused=w[..., None] * p_t + (1.0 - w[..., None]) * p_s)
 
@@ -340,9 +373,40 @@ class UIPModel(nn.Module):
         return out, {k: new[k] for k in self.state_spec(b)}
 
 
+def warm_start(model: UIPModel, source: dict[str, torch.Tensor]) -> dict[str, list[str]]:
+    """Loads a trained model's weights (IMU only, usually) into `model`, so that it starts out
+    computing exactly what the source computed, and returns which tensors were copied,
+    widened or left new.
+
+    A first layer that reads more inputs than the source's (the distances appended to an
+    LSTM's input) gets the source's columns and zeros for the new ones. With `gcn_prior`
+    the DA-GCN's output layer is zeroed, so P_s = P_t and the gate's blend is P_t: the
+    distances then enter through what training learns from them, starting from the
+    IMU-only optimum instead of from a random network (a seed's worth of noise apart)."""
+    kind = {"copied": [], "widened": [], "new": []}
+    own = model.state_dict()
+    with torch.no_grad():
+        for name, t in own.items():
+            src = source.get(name)
+            if src is not None and src.shape == t.shape:
+                t.copy_(src)
+                kind["copied"].append(name)
+            elif (src is not None and name.endswith("inp.weight") and src.dim() == 2
+                  and src.shape[0] == t.shape[0] and src.shape[1] < t.shape[1]):
+                t.zero_()
+                t[:, :src.shape[1]] = src  # new inputs are appended after the source's
+                kind["widened"].append(name)
+            elif src is not None:
+                raise ValueError(f"warm start: {name} is {tuple(src.shape)} in the source, {tuple(t.shape)} here")
+            else:
+                kind["new"].append(name)
+        if model.gcn is not None and model.cfg.gcn_prior:
+            model.gcn.out.w.zero_()
+            model.gcn.out.bias.zero_()
+    return kind
+
+
 # --- losses --------------------------------------------------------------------------------------
-_PAIR_I = [i for i, _ in PAIRS]
-_PAIR_J = [j for _, j in PAIRS]
 
 
 def pairwise_distances(p: torch.Tensor) -> torch.Tensor:

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from train.model import ModelConfig, ModelKind, UIPModel, pose_losses
+from train.model import ModelConfig, ModelKind, UIPModel, pose_losses, warm_start
 from train.shards import (TRAIN_KEYS, HeadingAugment, WindowSampler, fixed_windows, load_split, split_train_val,
                           to_batch)
 
@@ -41,6 +41,9 @@ class TrainConfig:
     out_dir: str = "train/runs"
     seed: int = 1337  # model init and window sampling
     device: str = "auto"  # "auto": CUDA when present, else CPU
+    init_from: str = ""  # a checkpoint (usually IMU only's best.pt) each model starts from (model.warm_start);
+    # "": random init. Read only when the run has no ckpt.pt yet
+    new_lr_scale: float = 1.0  # learning-rate factor of the tensors init_from does not hold (UIP's DA-GCN)
     threads: int = 1  # CPU threads for torch. 1: on the shared 2-core machine 2 OpenMP threads ran
     # 10-20x slower per step than 1 when other jobs were busy (spin-waiting); try 2 on an idle one
     # --- data ------------------------------------------------------------------------------
@@ -163,7 +166,11 @@ def train_one(cfg: TrainConfig, kind: str, train_clips, val_clips, device) -> Pa
     torch.manual_seed(cfg.seed)
     margs = model_config(cfg, kind)
     model = UIPModel(margs).to(device)
-    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    src = torch.load(repo_path(cfg.init_from), map_location=device, weights_only=False) if cfg.init_from else None
+    new_names = {n for n, _ in model.named_parameters() if src is not None and n not in src["model"]}
+    groups = [{"params": [q for n, q in model.named_parameters() if n not in new_names], "lr_scale": 1.0},
+              {"params": [q for n, q in model.named_parameters() if n in new_names], "lr_scale": cfg.new_lr_scale}]
+    opt = torch.optim.Adam([g for g in groups if g["params"]], lr=cfg.lr)
     step, best, elapsed = 0, math.inf, 0.0
     if (run_dir / "ckpt.pt").is_file():
         ck = torch.load(run_dir / "ckpt.pt", map_location=device, weights_only=False)
@@ -173,6 +180,10 @@ def train_one(cfg: TrainConfig, kind: str, train_clips, val_clips, device) -> Pa
         opt.load_state_dict(ck["optimizer"])
         step, best, elapsed = ck["step"], ck["best_val_loss"], ck["elapsed_s"]
         print(f"[{kind}] resuming from step {step} (best val {best:.4f})")
+    elif src is not None:
+        done = warm_start(model, src["model"])
+        print(f"[{kind}] warm start from {cfg.init_from} (step {src['step']}, {src['model_args']['kind']}): "
+              + ", ".join(f"{len(v)} {k}" for k, v in done.items()))
     heading = HeadingAugment(cfg.heading_prob, cfg.heading_offset_deg, cfg.heading_rate_deg_s)
     sampler = WindowSampler(train_clips, cfg.seq_len, cfg.batch_size, cfg.seed + step, cfg.drop_node_prob, device,
                             heading=heading)
@@ -213,7 +224,7 @@ def train_one(cfg: TrainConfig, kind: str, train_clips, val_clips, device) -> Pa
                   f"({total_steps * rate / 60:.0f} min) fit the {cfg.time_budget_min} min budget")
         lr = cfg.lr * cfg.lr_decay ** ((step // steps_per_epoch) // cfg.lr_decay_epochs)
         for g in opt.param_groups:
-            g["lr"] = lr
+            g["lr"] = lr * g["lr_scale"]
         batch = sampler.sample()
         out, _ = model(batch["model_input"])
         terms = pose_losses(out, batch, cfg.dist_lambda, cfg.pos_l2)

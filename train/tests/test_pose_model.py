@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 import torch
 
-from train.layout import ACC, DIST, N_REDUCED, PAIRS_OF_SENSOR
+from train.layout import ACC, DIST, N_REDUCED, PAIRS, PAIRS_OF_SENSOR
 from train.model import (DAGCN, ModelConfig, UIPModel, distance_aware_loss, accumulated_velocity_loss,
-                         edge_inputs, pairwise_distances, rot6d_to_rotmat, rotmat_to_quat_wxyz, split_input)
+                         distance_pull, edge_inputs, pairwise_distances, rot6d_to_rotmat, rotmat_to_quat_wxyz,
+                         split_input, warm_start)
 from train.rotations import axis_angle_to_rotmat, rotmat_to_quat_wxyz as np_rotmat_to_quat
 from train.tests.conftest import tiny_model
 
@@ -188,8 +189,70 @@ def test_gcn_prior_streams_like_the_sequence_and_reads_the_lstm_estimate(clip):
     _, ori, dist = split_input(x)
     e, p = edge_inputs(dist), seq["p_lstm"]
     with torch.no_grad():
-        assert torch.allclose(model.gcn(ori, e, p), seq["p_gcn"])
-        assert not torch.allclose(model.gcn(ori, e, p + 0.5), seq["p_gcn"])
+        assert torch.allclose(model.gcn(ori, e, p, dist), seq["p_gcn"])
+        assert not torch.allclose(model.gcn(ori, e, p + 0.5, dist), seq["p_gcn"])
+        assert not torch.allclose(model.gcn(ori, e, p, dist * 1.2), seq["p_gcn"])  # the distances count
     out, _ = model(x)
     out["p_gcn"].sum().backward()
     assert all(q.grad is None or q.grad.abs().max() == 0 for q in model.pos_lstm.parameters())
+
+
+@pytest.mark.parametrize("kind", ["uip", "no_gcn", "imu_only"])
+def test_warm_start_from_imu_only_computes_what_it_computed(kind, clip):
+    """model.warm_start: a model started from an IMU-only network gives its outputs exactly
+    (the distance columns are zero, the GCN's correction zero), whatever the distances,
+    and then learns from them: the new columns get gradients."""
+    source = tiny_model("imu_only").double()
+    with torch.no_grad():  # a source unlike a fresh init, so a missed copy shows
+        for p in source.parameters():
+            p.add_(0.05 * torch.randn_like(p))
+    model = tiny_model(kind, gcn_prior=True).double()
+    done = warm_start(model, source.state_dict())
+    assert set(done["widened"]) == {"uip": {"decoder.inp.weight"}, "no_gcn": {"pos_lstm.inp.weight", "decoder.inp.weight"},
+                                    "imu_only": set()}[kind]
+    assert (len(done["new"]) > 0) == (kind == "uip")  # the GCN
+    x = as_input(clip, 40).double()
+    source.eval(), model.eval()
+    with torch.no_grad():
+        ref, _ = source(x)
+        x2 = x.clone()
+        x2[..., DIST] = x2[..., DIST] * 1.3  # other distances: still the same output
+        for inp in (x, x2):
+            out, _ = model(inp)
+            for key in ("p_fused", "rot_local", "contact_prob", "root_pos"):
+                assert torch.allclose(out[key], ref[key], atol=1e-12), key
+    if kind != "imu_only":
+        model.train()
+        out, _ = model(x)
+        (out["rot_local"].sum() + out["p_fused"].sum()).backward()
+        n_source = source.decoder.inp.weight.shape[1]  # the distances come after these
+        assert model.decoder.inp.weight.grad[:, n_source:].abs().max() > 0
+
+
+def test_warm_start_refuses_an_incompatible_source():
+    source = tiny_model("imu_only").state_dict()
+    model = UIPModel(ModelConfig(kind="imu_only", hidden=8, layers=1))
+    with pytest.raises(ValueError, match="warm start"):
+        warm_start(model, source)
+
+
+def test_distance_pull_points_where_the_measurements_disagree():
+    """Measured = estimated: no pull. One pair measured longer: its two nodes pushed apart
+    along their line by the difference, nobody else moved, pulls summing to zero. A missing
+    distance pulls nowhere."""
+    torch.manual_seed(3)
+    pts = torch.randn(1, 1, 6, 3)
+    pts[..., 5, :] = 0.0
+    exact = pairwise_distances(pts[..., :5, :])
+    assert distance_pull(pts, exact).abs().max() < 1e-6
+    k = 3
+    i, j = PAIRS[k]
+    longer = exact.clone()
+    longer[..., k] += 0.2
+    pull = distance_pull(pts, longer)[0, 0]
+    u = (pts[0, 0, i] - pts[0, 0, j]) / (pts[0, 0, i] - pts[0, 0, j]).norm()
+    assert torch.allclose(pull[i], 0.2 * u, atol=1e-5) and torch.allclose(pull[j], -0.2 * u, atol=1e-5)
+    assert torch.allclose(pull.sum(0), torch.zeros(3), atol=1e-6)
+    assert pull[[m for m in range(6) if m not in (i, j)]].abs().max() < 1e-6
+    longer[..., k] = float("nan")
+    assert distance_pull(pts, longer).abs().max() < 1e-6
