@@ -50,6 +50,7 @@ from train.shards import EVAL_KEYS, LIMB_NODES, Clip, drop_node_distances, headi
 REPO = Path(__file__).resolve().parents[1]
 KINDS = ("uip", "imu_only", "no_gcn")
 SLOW_ACC = 1.0  # m/s^2, clip mean acceleration split (paper Table 2)
+PAIRED = ("sip_err_deg", "pos_err_cm", "jitter_km_s3")  # figures kept per clip (res["per_clip"])
 NOISE_SCALES = (0.5, 1.0, 1.5, 2.0, 3.0)
 DRIFT_RATES_DEG_S = (1.0, 3.0)
 UWB_ROUND_HZ = 25.0
@@ -161,6 +162,9 @@ def evaluate(predict: Predictor, clips: list[Clip], inputs: list[np.ndarray] | N
         return out
 
     res = summary(per_clip)
+    # Per clip: each figure's sum and count, so that paired comparisons can resample clips
+    # (train.report's intervals) and reproduce the frame-weighted means exactly.
+    res["per_clip"] = [{k: [float(e[k].sum()), int(len(e[k]))] for k in PAIRED} for _, e in per_clip]
     for name, group in (("acc_le_1", [p for p in per_clip if p[0] <= SLOW_ACC]), ("acc_gt_1", [p for p in per_clip if p[0] > SLOW_ACC])):
         s = summary(group)
         res[name] = {k: v for k, v in s.items() if not k.startswith("trans_err")}
@@ -194,7 +198,8 @@ def main(argv: list[str] | None = None) -> dict:
         predict = onnx_predictor(a.model / f"{kind}.onnx") if a.model else torch_predictor(a.runs / kind)
         res = evaluate(predict, clips, body=body)
         if robust:
-            res["robustness"] = {name: {k: v for k, v in evaluate(predict, clips, inp, body).items() if not k.startswith("acc_")}
+            res["robustness"] = {name: {k: v for k, v in evaluate(predict, clips, inp, body).items()
+                                        if not k.startswith("acc_") and k != "per_clip"}
                                  for name, inp in robust.items()}
         if a.model:  # what the sidecar says about the exported checkpoint, for the report
             side = json.loads((a.model / f"{kind}.json").read_text())

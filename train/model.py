@@ -53,6 +53,9 @@ class ModelConfig:
     gcn_hidden: int = 64  # DA-GCN node feature width
     gcn_blocks: int = 2  # DA-GCN residual blocks (two graph convolutions each)
     gcn_prior: bool = False  # DA-GCN corrects the LSTM branch's (detached) position estimate (DAGCN)
+    corr_smoothing: float = 0.0  # gcn_prior: per-frame factor of the causal low-pass on that correction; 0 = none
+    corr_window: int = 30  # ... frames of it kept (0.5 s; at 0.8, 0.8^30 < 0.1 % of the weight is cut off)
+    decoder_distances: bool = True  # UIP's decoder also reads the distances (no_gcn's always does)
     acc_low: float = 2.0  # m/s^2: at or below, leaf position from the GCN only (Eq. 8)
     acc_high: float = 8.0  # m/s^2: at or above, from the LSTM only
     gate_window: int = 15  # frames (0.25 s) of past |a| averaged for the gate; causal
@@ -247,6 +250,28 @@ class DAGCN(nn.Module):
         return p if prior is None else prior + p
 
 
+class CorrectionSmoother(nn.Module):
+    """Causal low-pass of the DA-GCN's correction (gcn_prior): the weighted mean of the last
+    W corrections with weights alpha^age, normalised. What the correction is for changes
+    slowly (a limb's length, a node's heading error); the distance noise it passes on
+    changes from frame to frame, and the jitter metric (a third difference) is all high
+    frequency: measured without it, the correction added 0.4 % jitter while it cut 0.8 %
+    of SIP error. State `corr_hist` (B, W-1, 15): the previous W-1 corrections (zeros)."""
+
+    def __init__(self, cfg: ModelConfig):
+        super().__init__()
+        assert 0.0 < cfg.corr_smoothing < 1.0 and cfg.corr_window >= 2, "corr_smoothing in (0, 1), corr_window >= 2"
+        self.window = cfg.corr_window
+        w = cfg.corr_smoothing ** torch.arange(cfg.corr_window - 1, -1, -1, dtype=torch.float32)  # oldest first
+        self.register_buffer("kernel", (w / w.sum()).expand(3 * N_LEAVES, 1, -1).clone(), persistent=False)
+
+    def forward(self, corr: torch.Tensor, hist: torch.Tensor):
+        b, t = corr.shape[:2]
+        full = torch.cat([hist, corr.reshape(b, t, -1)], 1)  # (B, W-1+T, 15)
+        out = F.conv1d(full.transpose(1, 2), self.kernel.to(corr.dtype), groups=3 * N_LEAVES).transpose(1, 2)
+        return out.reshape(b, t, N_LEAVES, 3), full[:, -(self.window - 1):]
+
+
 class AccelerationGate(nn.Module):
     """Eq. 8 weight of P_t per leaf from the causal mean of |a_i| over the last W frames.
 
@@ -303,14 +328,16 @@ class UIPModel(nn.Module):
     def __init__(self, cfg: ModelConfig):
         super().__init__()
         self.cfg, self.kind = cfg, ModelKind(cfg.kind)
-        uses_dist = self.kind != ModelKind.IMU_ONLY
         n_imu = 3 * N_SENSORS + 9 * N_SENSORS  # 72
         self.pos_lstm = RecurrentNet(n_imu + (N_PAIRS if self.kind == ModelKind.NO_GCN else 0), 3 * N_LEAVES, cfg)
         self.gcn = DAGCN(cfg) if self.kind == ModelKind.UIP else None
         self.gate = AccelerationGate(cfg) if self.kind == ModelKind.UIP else None
+        self.smoother = (CorrectionSmoother(cfg) if self.kind == ModelKind.UIP and cfg.gcn_prior and cfg.corr_smoothing > 0
+                         else None)
+        self.decoder_distances = self.kind == ModelKind.NO_GCN or (self.kind == ModelKind.UIP and cfg.decoder_distances)
         # Decoder outputs: 15 reduced-joint local rotations (6D), root velocity (3, m/s, root frame), 2 contact logits.
         self.n_out = 6 * N_REDUCED + 3 + 2
-        self.decoder = RecurrentNet(3 * N_LEAVES + n_imu + (N_PAIRS if uses_dist else 0), self.n_out, cfg)
+        self.decoder = RecurrentNet(3 * N_LEAVES + n_imu + (N_PAIRS if self.decoder_distances else 0), self.n_out, cfg)
         self.translation = TranslationIntegrator(cfg, load_body().offsets_m)
 
     def state_spec(self, batch: int = 1) -> dict[str, tuple[int, ...]]:
@@ -319,6 +346,8 @@ class UIPModel(nn.Module):
         spec = {"pos_h": lstm, "pos_c": lstm, "dec_h": lstm, "dec_c": lstm}
         if self.gate is not None:
             spec["gate_hist"] = (batch, self.cfg.gate_window - 1, N_LEAVES)
+        if self.smoother is not None:
+            spec["corr_hist"] = (batch, self.cfg.corr_window - 1, 3 * N_LEAVES)
         spec.update(trans=(batch, 3), prev_feet=(batch, 2, 3), has_prev=(batch, 1))
         return spec
 
@@ -346,12 +375,15 @@ class UIPModel(nn.Module):
         # Branch 2 (UIP only): DA-GCN -> P_s, fused by each leaf's own acceleration (Eq. 8).
         if self.gcn is not None:
             p_s = self.gcn(ori, e_pairs, *((p_t.detach(), dist) if self.cfg.gcn_prior else ()))  # (B, T, 5, 3)
+            if self.smoother is not None:
+                corr, new["corr_hist"] = self.smoother(p_s - p_t.detach(), s["corr_hist"])
+                p_s = p_t.detach() + corr
             w, new["gate_hist"] = self.gate(leaf_acc_magnitude(acc), s["gate_hist"])  # (B, T, 5)
             out.update(p_gcn=p_s, gate=w, p_fused=w[..., None] * p_t + (1.0 - w[..., None]) * p_s)
 
         # Kinematics decoder. Positions are detached: each module learns from its own loss
         # (the paper trains the modules separately) yet sees the branch's real errors.
-        dec_in = [out["p_fused"].detach().reshape(b, t, -1), imu] + ([e_pairs] if self.kind != ModelKind.IMU_ONLY else [])
+        dec_in = [out["p_fused"].detach().reshape(b, t, -1), imu] + ([e_pairs] if self.decoder_distances else [])
         y, new["dec_h"], new["dec_c"] = self.decoder(torch.cat(dec_in, -1), s["dec_h"], s["dec_c"])
         rot_reduced = rot6d_to_rotmat(y[..., :6 * N_REDUCED].reshape(b, t, N_REDUCED, 6))  # (B, T, 15, 3, 3)
         vel_root = y[..., 6 * N_REDUCED:6 * N_REDUCED + 3]  # (B, T, 3) m/s, root frame

@@ -1,12 +1,14 @@
 """Writes docs/results/pose.md from the evaluation JSON (`python -m train.evaluate --json`).
 
     python -m train.report docs/results/pose.json [--merge A.json B.json ...] [--onnx ONNX.json]
-                           [--runs train/runs/full] [--out docs/results/pose.md]
+                           [--runs train/runs/refine] [--stage1 train/runs/full/imu_only]
+                           [--scratch docs/results/pose-scratch.json] [--out docs/results/pose.md]
 
 `--merge` first combines the per-model JSON files of separate evaluate runs (same shards,
 same code) into the first argument. `--onnx` adds the check of the shipped ONNX files
 (`python -m train.evaluate --model public/models --models uip --json ONNX.json`).
-Also writes the shipped model's card, public/models/model-card.md.
+`--scratch` adds the table of the three models trained from scratch (an earlier evaluate
+JSON). Also writes the shipped model's card, public/models/model-card.md.
 Every figure in the page comes from these files; nothing is typed in by hand.
 """
 
@@ -33,6 +35,21 @@ def rel(a, b):
     return 100.0 * (a - b) / b
 
 
+def paired_interval(a: dict, b: dict, key: str, n: int = 2000, seed: int = 0) -> tuple[float, float] | None:
+    """95 % interval of the change of model a against b (percent) in `key`'s frame-weighted
+    mean, from resampling the test clips with replacement, the same clips for both (paired):
+    how much of the change the choice of clips could make. None without per-clip figures."""
+    import numpy as np
+    if "per_clip" not in a or "per_clip" not in b or len(a["per_clip"]) != len(b["per_clip"]):
+        return None
+    sa, ca = np.array([c[key] for c in a["per_clip"]]).T
+    sb, cb = np.array([c[key] for c in b["per_clip"]]).T
+    idx = np.random.default_rng(seed).integers(0, len(sa), size=(n, len(sa)))
+    change = 100.0 * ((sa[idx].sum(1) / ca[idx].sum(1)) / (sb[idx].sum(1) / cb[idx].sum(1)) - 1.0)
+    lo, hi = np.percentile(change, [2.5, 97.5])
+    return float(lo), float(hi)
+
+
 def table(models: dict, key: str | None, with_trans: bool) -> list[str]:
     cols = METRICS + (TRANS if with_trans else [])
     lines = ["| model | " + " | ".join(c[1] for c in cols) + " | frames |", "|---" * (len(cols) + 2) + "|"]
@@ -55,7 +72,8 @@ def previous_analysis(path: Path) -> str:
     return text.split(ANALYSIS_BEGIN, 1)[1].split(ANALYSIS_END, 1)[0].strip("\n")
 
 
-def render(res: dict, onnx: dict | None, runs: Path, out_path: Path) -> str:
+def render(res: dict, onnx: dict | None, runs: Path, out_path: Path, stage1: Path | None = None,
+           scratch: dict | None = None) -> str:
     models = res["models"]
     out = ["# Pose model results", "",
            "Test split of `../shared/data/mocap` (`splits.json`: Bandai Namco dataset-1 and the CMU ASF/AMC subjects 01-03, "
@@ -64,10 +82,11 @@ def render(res: dict, onnx: dict | None, runs: Path, out_path: Path) -> str:
            f"Runner: {res['runner']}. Convention: {res['convention']} (the reference evaluator's; metric definitions in "
            "`train/metrics.py`, after `../shared/reference.md`).", "",
            "Made by:", "",
-           "    python -m train.train --config train/configs/full.py                    # the three models",
+           "    python -m train.train --config train/configs/full.py      # stage 1 (IMU only), then stage 2 (all three)",
+           "    python -m train.export --runs train/runs/refine --models uip --out public/models",
            "    python -m train.evaluate --model public/models --models uip --robustness --json uip.json   # the shipped file",
-           "    python -m train.evaluate --runs train/runs/full --models imu_only,no_gcn --robustness --json baselines.json",
-           "    python -m train.report docs/results/pose.json --merge uip.json baselines.json", ""]
+           "    python -m train.evaluate --runs train/runs/refine --models imu_only,no_gcn --robustness --json baselines.json",
+           "    python -m train.report docs/results/pose.json --merge uip.json baselines.json --scratch docs/results/pose-scratch.json", ""]
     out += ["## Overall (Table 2 style)", ""] + table(models, None, True) + [""]
     gt = next(iter(models.values()))
     if "jitter_gt_km_s3" in gt:
@@ -79,17 +98,38 @@ def render(res: dict, onnx: dict | None, runs: Path, out_path: Path) -> str:
     if "uip" in models and "imu_only" in models:
         u, i = models["uip"], models["imu_only"]
         d_pos, d_jit, d_sip = rel(u["pos_err_cm"], i["pos_err_cm"]), rel(u["jitter_km_s3"], i["jitter_km_s3"]), rel(u["sip_err_deg"], i["sip_err_deg"])
+        def interval(key):
+            ci = paired_interval(u, i, key)
+            return "—" if ci is None else f"{ci[0]:+.2f} … {ci[1]:+.2f} %"
         out += ["## Against the targets", "",
-                "| UIP vs IMU only | change | target | met |", "|---|---|---|---|",
-                f"| SIP error | {d_sip:+.1f} % | lower | {'yes' if d_sip < 0 else 'no'} |",
-                f"| position error | {d_pos:+.1f} % | ≤ −20 % | {'yes' if d_pos <= -20 else 'no'} |",
-                f"| jitter | {d_jit:+.1f} % | ≤ −80 % | {'yes' if d_jit <= -80 else 'no'} |", ""]
+                "| UIP vs IMU only | change | 95 % interval over resampled test clips | target | met |", "|---|---|---|---|---|",
+                f"| SIP error | {d_sip:+.2f} % | {interval('sip_err_deg')} | lower | {'yes' if d_sip < 0 else 'no'} |",
+                f"| position error | {d_pos:+.2f} % | {interval('pos_err_cm')} | ≤ −20 % | {'yes' if d_pos <= -20 else 'no'} |",
+                f"| jitter | {d_jit:+.2f} % | {interval('jitter_km_s3')} | ≤ −80 % | {'yes' if d_jit <= -80 else 'no'} |", "",
+                "The interval resamples the test clips with replacement, the same clips for both models, 2,000 times "
+                "(`report.paired_interval`): how far the change could move with another draw of clips like these. It "
+                "does not cover the training's own randomness, which stage 2 holds fixed (same start, windows and "
+                "dropout masks).", ""]
         if "no_gcn" in models:
             g = models["no_gcn"]
             out += [f"Ablation: distances into the LSTM without the GCN change the position error by "
                     f"{rel(g['pos_err_cm'], i['pos_err_cm']):+.1f} % and the jitter by {rel(g['jitter_km_s3'], i['jitter_km_s3']):+.1f} % "
                     f"against IMU only; the DA-GCN on top (UIP) by {rel(u['pos_err_cm'], g['pos_err_cm']):+.1f} % and "
                     f"{rel(u['jitter_km_s3'], g['jitter_km_s3']):+.1f} % against that.", ""]
+
+    if scratch and "uip" in scratch["models"] and "imu_only" in scratch["models"]:
+        sm = scratch["models"]
+        out += ["## Trained from scratch instead", "",
+                "The same three networks (UIP with the paper's DA-GCN, reading orientations and 1/(1+d) edges, no "
+                "correction of the LSTM's estimate), each trained from its own random init for stage 1's steps "
+                f"(`--models=uip,no_gcn --then=` beside stage 1; `{scratch.get('file', 'pose-scratch.json')}`):", ""]
+        out += table(sm, None, True) + [""]
+        out += ["| from scratch, vs IMU only | SIP error | position error | jitter |", "|---|---|---|---|"]
+        for kind in ("uip", "no_gcn"):
+            if kind in sm:
+                out.append(f"| {NAMES[kind]} | " + " | ".join(f"{rel(sm[kind][k], sm['imu_only'][k]):+.1f} %"
+                                                           for k in ("sip_err_deg", "pos_err_cm", "jitter_km_s3")) + " |")
+        out.append("")
 
     rob = {k: m["robustness"] for k, m in models.items() if "robustness" in m}
     if rob:
@@ -128,28 +168,38 @@ def render(res: dict, onnx: dict | None, runs: Path, out_path: Path) -> str:
                 f"{worst:.3f} %.", ""] + table({"uip": o}, None, True) + [""]
 
     walls = []
-    for kind in ("uip", "imu_only", "no_gcn"):
-        f = runs / kind / "wall_time.json"
+    stages = [("stage 1: " + NAMES["imu_only"] + ", from scratch", stage1)] if stage1 else []
+    stages += [("stage 2: " + NAMES[kind] + ", from stage 1", runs / kind) for kind in ("uip", "no_gcn", "imu_only")]
+    for (label, run), kind in zip(stages, (["imu_only"] if stage1 else []) + ["uip", "no_gcn", "imu_only"]):
+        f = run / "wall_time.json"
         if f.is_file():
             w = json.loads(f.read_text())
-            walls.append(f"| {NAMES[kind]} | {w['steps']:,} | {w['wall_s'] / 60:.1f} min | {w['s_per_step']:.2f} s | {w['device']}, {w['threads']} thread(s) |")
+            walls.append(f"| {label} | {w['steps']:,} | {w['wall_s'] / 60:.1f} min | {w['s_per_step']:.2f} s | {w['device']}, {w['threads']} thread(s) |")
         elif kind in models and models[kind].get("train"):
             t = models[kind]["train"]  # an exported model evaluated without its run dir: what its sidecar records
             walls.append(f"| {NAMES[kind]} | checkpoint of step {t['step']:,} (best validation loss {t['best_val_loss']:.4f}) | — | — | see the analysis |")
     if walls:
         out += ["## Training", "",
                 "One command trains all three on the same data and code paths (`train/train.py`), seed 1337, checkpoints and "
-                "resume in `train/runs/full/<model>/`. Wall time as measured by the run (this 2-core machine, shared with "
-                "other work during the run):", "",
+                "resume in `train/runs/<name>/<model>/`: stage 1 trains IMU only from scratch (`configs/full.py`), stage 2 "
+                "continues every model from stage 1's best checkpoint with the same windows, heading errors and dropout "
+                "masks (`configs/refine.py`; UIP's DA-GCN and the distance inputs start at zero, `model.warm_start`). "
+                "Wall time as measured by the run (this 2-core machine, shared with other work during the run):", "",
                 "| model | steps | wall time | per step | device |", "|---|---|---|---|---|"] + walls + [""]
     return "\n".join(out)
 
 
-def render_card(res: dict, runs: Path, sidecar: dict) -> str:
+def render_card(res: dict, runs: Path, sidecar: dict, stage1: Path | None = None) -> str:
     """public/models/model-card.md: what the shipped model is, on what data, under which terms, how good."""
     u = res["models"]["uip"]
     i = res["models"].get("imu_only")
     w = json.loads((runs / "uip" / "wall_time.json").read_text()) if (runs / "uip" / "wall_time.json").is_file() else None
+    w1 = json.loads((stage1 / "wall_time.json").read_text()) if stage1 and (stage1 / "wall_time.json").is_file() else None
+    if w and w1:  # two stages: the steps and time of both
+        w = {"steps": w1["steps"] + w["steps"], "wall_s": w1["wall_s"] + w["wall_s"],
+             "how": f"{w1['steps']:,} steps of IMU only, then {w['steps']:,} as UIP from them"}
+    elif w:
+        w = {**w, "how": f"{w['steps']:,} steps"}
     gcn = ("a distance-aware GCN branch that corrects the LSTM's positions to the distances"
            if sidecar.get("model_args", {}).get("gcn_prior") else "a distance-aware GCN branch")
     lines = [
@@ -165,8 +215,8 @@ def render_card(res: dict, runs: Path, sidecar: dict) -> str:
         "6 root-frame orientations, 15 distances over the head-pelvis distance; NaN = not measured) |",
         "| output | 24 SMPL-order local joint rotations (quaternions), pelvis position, foot contact probabilities |",
         f"| ONNX | opset {sidecar['opset']}, onnxruntime-web wasm backend in the app |",
-        f"| training | `python -m train.train --config train/configs/full.py` ({w['steps']:,} steps, {w['wall_s'] / 60:.0f} min on "
-        f"a 2-core CPU, seed 1337) |" if w else
+        f"| training | `python -m train.train --config train/configs/full.py` ({w['how']}, "
+        f"{w['wall_s'] / 60:.0f} min on a 2-core CPU, seed 1337) |" if w else
         f"| training | `python -m train.train --config train/configs/full.py` (seed 1337; this file is the best-validation "
         f"checkpoint, step {sidecar['train']['step']:,}) |" if sidecar.get("train") else
         "| training | `python -m train.train --config train/configs/full.py` |",
@@ -213,7 +263,9 @@ def main(argv=None):
     ap.add_argument("results", type=Path)
     ap.add_argument("--merge", type=Path, nargs="*", default=[])
     ap.add_argument("--onnx", type=Path)
-    ap.add_argument("--runs", type=Path, default=REPO / "train/runs/full")
+    ap.add_argument("--runs", type=Path, default=REPO / "train/runs/refine", help="stage 2 runs (<model>/wall_time.json)")
+    ap.add_argument("--stage1", type=Path, default=REPO / "train/runs/full/imu_only", help="stage 1 run (wall_time.json)")
+    ap.add_argument("--scratch", type=Path, help="evaluate JSON of the three models trained from scratch")
     ap.add_argument("--out", type=Path, default=REPO / "docs/results/pose.md")
     ap.add_argument("--card", type=Path, default=REPO / "public/models/model-card.md", help="model card of the shipped model")
     a = ap.parse_args(sys.argv[1:] if argv is None else argv)
@@ -226,11 +278,15 @@ def main(argv=None):
         a.results.write_text(json.dumps(merged, indent=1))
     res = json.loads(a.results.read_text())
     onnx = json.loads(a.onnx.read_text()) if a.onnx else None
-    a.out.write_text(render(res, onnx, a.runs, a.out) + "\n")
+    scratch = None
+    if a.scratch:
+        scratch = {**json.loads(a.scratch.read_text()), "file": a.scratch.name}
+    stage1 = a.stage1 if a.stage1.is_dir() else None
+    a.out.write_text(render(res, onnx, a.runs, a.out, stage1, scratch) + "\n")
     print(f"wrote {a.out}")
     sidecar = a.card.parent / "uip.json"
     if "uip" in res["models"] and sidecar.is_file():
-        a.card.write_text(render_card(res, a.runs, json.loads(sidecar.read_text())) + "\n")
+        a.card.write_text(render_card(res, a.runs, json.loads(sidecar.read_text()), stage1) + "\n")
         print(f"wrote {a.card}")
 
 

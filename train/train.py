@@ -44,6 +44,7 @@ class TrainConfig:
     init_from: str = ""  # a checkpoint (usually IMU only's best.pt) each model starts from (model.warm_start);
     # "": random init. Read only when the run has no ckpt.pt yet
     new_lr_scale: float = 1.0  # learning-rate factor of the tensors init_from does not hold (UIP's DA-GCN)
+    then: str = ""  # a config file trained after this one (its own settings only): e.g. stage 2 after stage 1
     threads: int = 1  # CPU threads for torch. 1: on the shared 2-core machine 2 OpenMP threads ran
     # 10-20x slower per step than 1 when other jobs were busy (spin-waiting); try 2 on an idle one
     # --- data ------------------------------------------------------------------------------
@@ -74,6 +75,9 @@ class TrainConfig:
     gcn_hidden: int = 64
     gcn_blocks: int = 2
     gcn_prior: bool = False  # the GCN corrects the LSTM's position estimate (model.DAGCN)
+    corr_smoothing: float = 0.0  # gcn_prior: causal low-pass factor on that correction (model.CorrectionSmoother)
+    corr_window: int = 30  # ... frames it spans
+    decoder_distances: bool = True  # UIP's decoder also reads the distances
     gate_window: int = 15  # frames of past |a| for the fusion gate
     # --- loss ------------------------------------------------------------------------------
     dist_lambda: float = 0.01  # lambda of the distance-aware loss (paper Eq. 9)
@@ -184,6 +188,9 @@ def train_one(cfg: TrainConfig, kind: str, train_clips, val_clips, device) -> Pa
         done = warm_start(model, src["model"])
         print(f"[{kind}] warm start from {cfg.init_from} (step {src['step']}, {src['model_args']['kind']}): "
               + ", ".join(f"{len(v)} {k}" for k, v in done.items()))
+    # Dropout masks from here on depend on the seed and step only, not on how many tensors
+    # this model kind initialised: warm-started models of every kind then see the same ones.
+    torch.manual_seed(cfg.seed + 1 + step)
     heading = HeadingAugment(cfg.heading_prob, cfg.heading_offset_deg, cfg.heading_rate_deg_s)
     sampler = WindowSampler(train_clips, cfg.seq_len, cfg.batch_size, cfg.seed + step, cfg.drop_node_prob, device,
                             heading=heading)
@@ -288,6 +295,9 @@ def main(argv: list[str] | None = None) -> list[Path]:
     total = {"models": cfg.models, "wall_s": round(time.time() - t0, 1), "note": "this invocation (resumed runs count only their remaining part)"}
     (runs[0].parent / "wall_time.json").write_text(json.dumps(total, indent=1))
     print(f"done in {total['wall_s'] / 60:.1f} min: " + ", ".join(str(r) for r in runs))
+    if cfg.then:
+        print(f"then {cfg.then}")
+        runs += main(["--config", str(repo_path(cfg.then))])
     return runs
 
 

@@ -1,13 +1,18 @@
-# The full training: all three models (UIP and its two ablations) on the real train split.
+# The full training, one command for everything:
 #   python -m train.train --config train/configs/full.py
-# Sized for <= 3 h on the 2-core dev CPU (train/README.md has the timing behind it):
-# 55 min per model, and the epoch length is shrunk to fit if the machine is slower.
+# Stage 1 (this file): IMU only from scratch. Stage 2 (`then`, train/configs/refine.py): UIP,
+# w/o DA-GCN and IMU only all continue from stage 1's best checkpoint, so the three differ
+# only by what the distances add. Sized for <= 3 h on the 2-core dev CPU (train/README.md
+# has the timing): stage 1 55 min (the epoch length is shrunk to fit if the machine is
+# slower), stage 2 three models of 900 steps (~15-20 min each).
+# The from-scratch ablation of pose.md: --models=uip,no_gcn --then= (55 min each more).
 name = "full"
-models = "uip,imu_only,no_gcn"
+models = "imu_only"
+then = "train/configs/refine.py"
 data_dir = "train/data/train"
 epochs = 12  # ~1 pass over ~0.8 M frames each when the machine is free; fewer, shorter ones if not
 lr_decay_epochs = 4  # x0.33 at epochs 4 and 8 (the paper's 20 epochs scaled to this budget)
-time_budget_min = 55  # per model: 3 x 55 min + loading and validation < 3 h
+time_budget_min = 55
 heading_prob = 0.5  # half the windows: nodes' headings off by up to 15 deg, drifting up to 0.5 deg/s (train.py)
 pos_l2 = 1.0  # L2 on the branch positions beside Eq. 9: its cosine fixes only their direction, and lambda * L1 of
 # the distances was too weak a scale signal for the per-frame GCN in this budget (fused leaf error 0.30 against the

@@ -1,17 +1,20 @@
-# Stage 2 of the full training: every model continues from IMU only's best checkpoint of
-# train/configs/full.py for the same number of steps at that run's final learning rate, so
-# the three differ only by what the distances add (not by a random init's luck).
-#   python -m train.train --config train/configs/full.py --models=imu_only   # stage 1
-#   python -m train.train --config train/configs/refine.py                   # stage 2
+# Stage 2 of the full training (train/configs/full.py runs it after stage 1): every model
+# continues from IMU only's best checkpoint for the same steps, windows and dropout masks,
+# so the three differ only by what the distances add, not by a random init's luck
+# (from scratch, the spread between kinds was as large as their differences: pose.md).
 name = "refine"
 models = "uip,no_gcn,imu_only"
 init_from = "train/runs/full/imu_only/best.pt"
 data_dir = "train/data/train"
 gcn_prior = True  # UIP's DA-GCN corrects the LSTM estimate: it starts as IMU only (model.warm_start)
+corr_smoothing = 0.8  # ... through a causal low-pass (time constant 4 frames, 67 ms; model.CorrectionSmoother)
+decoder_distances = False  # UIP's distances enter through the DA-GCN only: in the decoder they added jitter
 epochs = 1
 steps_per_epoch = 900
-eval_interval = 150
-lr = 1.1e-4  # full.py's last rate: 1e-3 x 0.33^2
+eval_interval = 900  # validated once, at the end: with a shared start and a constant rate, picking a step by
+# 128 noisy validation windows would add that noise to the comparison (validation draws no random numbers)
+lr = 1.1e-4  # stage 1's last rate: 1e-3 x 0.33^2
+new_lr_scale = 10.0  # the DA-GCN is new: it trains at the paper's 1e-3
 lr_decay_epochs = 1000  # constant
 heading_prob = 0.5  # as full.py
 pos_l2 = 1.0  # as full.py

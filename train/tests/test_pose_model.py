@@ -197,6 +197,29 @@ def test_gcn_prior_streams_like_the_sequence_and_reads_the_lstm_estimate(clip):
     assert all(q.grad is None or q.grad.abs().max() == 0 for q in model.pos_lstm.parameters())
 
 
+def test_smoothed_correction_streams_like_the_sequence_and_is_the_causal_weighted_mean(clip):
+    """corr_smoothing: P_s - P_t is the alpha^age-weighted mean of the last W raw corrections
+    (zeros before the start), the same streamed frame by frame; the decoder without
+    distances reads none."""
+    model = tiny_model("uip", gcn_prior=True, corr_smoothing=0.8, corr_window=6, decoder_distances=False).double()
+    assert model.decoder.inp.weight.shape[1] == 15 + 72 and model.state_spec(1)["corr_hist"] == (1, 5, 15)
+    x = as_input(clip, 40).double()
+    seq, seq_state, frames, state = sequence_and_stream(model, x)
+    for key in ("p_gcn", "rot_local", "root_pos"):
+        assert torch.allclose(seq[key], torch.cat([f[key] for f in frames], 1), atol=1e-10), key
+    assert torch.allclose(seq_state["corr_hist"], state["corr_hist"], atol=1e-12)
+    _, ori, dist = split_input(x)
+    with torch.no_grad():
+        raw = model.gcn(ori, edge_inputs(dist), seq["p_lstm"], dist) - seq["p_lstm"]  # (1, T, 5, 3)
+    w = 0.8 ** torch.arange(5, -1, -1, dtype=torch.float64)
+    padded = torch.cat([torch.zeros(1, 5, 5, 3, dtype=torch.float64), raw], 1)
+    t = 20
+    expect = (w[:, None, None] * padded[0, t:t + 6]).sum(0) / w.sum()
+    assert torch.allclose(seq["p_gcn"][0, t] - seq["p_lstm"][0, t], expect, atol=1e-10)
+
+
+
+
 @pytest.mark.parametrize("kind", ["uip", "no_gcn", "imu_only"])
 def test_warm_start_from_imu_only_computes_what_it_computed(kind, clip):
     """model.warm_start: a model started from an IMU-only network gives its outputs exactly

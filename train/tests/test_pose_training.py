@@ -109,10 +109,12 @@ def test_export_onnx_parity_and_sidecar(tiny_run, tmp_path):
     assert side["state"][0]["shape"] == [2, 1, 32] and side["input"]["shape"] == [1, "frames", 87]  # (layers, batch, hidden)
 
 
-@pytest.mark.parametrize("kind", ["imu_only", "no_gcn"])
-def test_baselines_export_with_parity(kind, tmp_path):
+@pytest.mark.parametrize("kind,extra", [("imu_only", {}), ("no_gcn", {}),
+                                        ("uip", {"gcn_prior": True, "corr_smoothing": 0.8, "decoder_distances": False})])
+def test_baselines_export_with_parity(kind, extra, tmp_path):
+    """The baselines, and UIP as stage 2 trains it (correction low-passed, its state exported)."""
     torch.manual_seed(0)
-    model = UIPModel(ModelConfig(kind=kind, hidden=16, layers=2))
+    model = UIPModel(ModelConfig(kind=kind, hidden=16, layers=2, **extra))
     path = export.export_model(model, tmp_path)
     x = np.random.default_rng(0).normal(size=(15, 87)).astype(np.float32)
     assert export.parity(model, path, x) < 1e-4
@@ -127,6 +129,9 @@ def test_evaluate_checkpoint_and_onnx_agree(tiny_run, tmp_path):
     for k in ("sip_err_deg", "angle_err_deg", "pos_err_cm", "jitter_km_s3", "trans_err_2m_m", "trans_err_5m_m"):
         assert k in m
     assert np.isfinite(m["pos_err_cm"]) and set(m["robustness"]) >= {"noise_x3", "rounds_dropped_10pct", "node_distances_missing"}
+    for k in evaluate.PAIRED:  # the per-clip sums and counts give back the overall figure
+        total, count = np.sum([c[k] for c in m["per_clip"]], axis=0)
+        assert total / count == pytest.approx(m[k], rel=1e-9)
     ck = torch.load(run_dir / "best.pt", weights_only=False)
     model = UIPModel(ModelConfig(**ck["model_args"]))
     model.load_state_dict(ck["model"])
@@ -145,3 +150,24 @@ def test_branch_errors_of_the_tiny_run(tiny_run):
     assert res["windows"] > 0 and set(res) >= {"p_lstm", "p_gcn", "p_fused", "gate"}
     assert res["p_fused"]["mean"] <= res["p_lstm"]["mean"] + res["p_gcn"]["mean"] + 1e-6
     assert 0.0 <= res["gate"]["gcn_only"] <= 1.0 and len(res["p_gcn"]["per_leaf"]) == 5
+
+
+def test_two_stage_training_warm_starts_stage_two_from_stage_one(tiny_run, tmp_path, capsys):
+    """full.py's shape in miniature: stage 1 trains IMU only, its `then` config trains UIP
+    warm-started from stage 1's best checkpoint (the GCN new, at new_lr_scale)."""
+    _, data, _, _ = tiny_run
+    tiny = {a[2:].split("=")[0]: a.split("=", 1)[1] for a in TINY_ARGS}
+    common = "\n".join(f"{k} = {v!r}" if not v.replace(".", "").isdigit() else f"{k} = {v}" for k, v in tiny.items())
+    common += f"\ndata_dir = {str(data)!r}\nout_dir = {str(tmp_path / 'runs')!r}\nepochs = 1\n"
+    stage2 = tmp_path / "stage2.py"
+    stage2.write_text(common + f"name = 'two'\nmodels = 'uip'\ngcn_prior = True\nsteps_per_epoch = 5\nnew_lr_scale = 10.0\n"
+                               f"init_from = {str(tmp_path / 'runs/one/imu_only/best.pt')!r}\n")
+    stage1 = tmp_path / "stage1.py"
+    stage1.write_text(common + f"name = 'one'\nmodels = 'imu_only'\nsteps_per_epoch = 10\nthen = {str(stage2)!r}\n")
+    runs = train.main(["--config", str(stage1)])
+    assert [r.parts[-2:] for r in runs] == [("one", "imu_only"), ("two", "uip")]
+    out = capsys.readouterr().out
+    assert "[uip] warm start from" in out and "1 widened" in out
+    ck = torch.load(runs[1] / "ckpt.pt", weights_only=False)
+    assert ck["step"] == 5 and ck["config"]["init_from"].endswith("one/imu_only/best.pt")
+    assert [g["lr_scale"] for g in ck["optimizer"]["param_groups"]] == [1.0, 10.0]

@@ -24,3 +24,23 @@ def test_card_says_when_uip_beats_the_baseline_everywhere(tmp_path: Path):
                               {"sip_err_deg": 26.0, "pos_err_cm": 11.0, "jitter_km_s3": 0.32}), tmp_path, SIDECAR)
     assert "It beats the IMU-only baseline on SIP error, position error and jitter" in card
     assert "does **not**" not in card
+
+
+def clips(values: list[float], frames: int = 50) -> dict:
+    return {"per_clip": [{"pos_err_cm": [v * frames, frames]} for v in values]}
+
+
+def test_paired_interval_resamples_the_same_clips_for_both():
+    """Same figures: no change at all. Every clip 10 % better: -10 % whatever the draw.
+    Better on some clips, worse on others: an interval around the overall change, that
+    spans zero here. No per-clip figures: no interval."""
+    from train.report import paired_interval
+    base = [10.0, 12.0, 9.0, 14.0, 11.0, 10.5]
+    assert paired_interval(clips(base), clips(base), "pos_err_cm") == (0.0, 0.0)
+    lo, hi = paired_interval(clips([0.9 * v for v in base]), clips(base), "pos_err_cm")
+    assert abs(lo + 10.0) < 1e-9 and abs(hi + 10.0) < 1e-9
+    mixed = [v * f for v, f in zip(base, [0.8, 1.2, 0.9, 1.1, 0.85, 1.15])]
+    lo, hi = paired_interval(clips(mixed), clips(base), "pos_err_cm")
+    point = 100.0 * (sum(mixed) / sum(base) - 1.0)
+    assert lo < point < hi and lo < 0.0 < hi
+    assert paired_interval({}, clips(base), "pos_err_cm") is None
