@@ -1,10 +1,12 @@
 """Leaf-sensor position error of each branch of a trained model on the validation windows.
 
-    python -m train.branches train/runs/full/uip/best.pt [--data train/data/train]
+    python -m train.branches train/runs/full/uip/best.pt [--data train/data/train] [--true-distances]
 
 Prints the mean error (head-pelvis units, as the model works) of the LSTM branch's P_t,
 the DA-GCN's P_s and the fused positions the decoder reads, per leaf, and how the fusion
 gate (Eq. 8) weighs them: the evidence behind pose.md's analysis of the GCN branch.
+`--true-distances` feeds the distances of the true sensor positions instead of the
+measured ones: how much more the branches would get out of perfect ranging.
 Validation windows are carved from the train split exactly as `train.train` does.
 """
 
@@ -16,12 +18,12 @@ import sys
 import numpy as np
 import torch
 
-from train.layout import SENSORS
-from train.model import ModelConfig, UIPModel
+from train.layout import DIST, SENSORS
+from train.model import ModelConfig, UIPModel, pairwise_distances
 from train.shards import TRAIN_KEYS, fixed_windows, load_split, split_train_val, to_batch
 
 
-def branch_errors(ckpt_path: str, data_dir: str) -> dict:
+def branch_errors(ckpt_path: str, data_dir: str, true_distances: bool = False) -> dict:
     ck = torch.load(ckpt_path, map_location="cpu", weights_only=False)
     cfg = ck["config"]
     model = UIPModel(ModelConfig(**ck["model_args"])).eval()
@@ -33,8 +35,11 @@ def branch_errors(ckpt_path: str, data_dir: str) -> dict:
     with torch.no_grad():
         for i in range(0, len(windows), cfg["batch_size"]):
             b = to_batch(windows[i:i + cfg["batch_size"]])
-            out, _ = model(b["model_input"])
             target = b["leaf_pos_root"] / b["head_pelvis_m"][..., None, None]
+            x = b["model_input"].clone()
+            if true_distances:  # normalised like the input: head-pelvis = 1
+                x[..., DIST] = pairwise_distances(target)
+            out, _ = model(x)
             for k in errs:
                 if out[k] is not None:
                     errs[k].append((out[k] - target).norm(dim=-1).numpy())
@@ -55,10 +60,12 @@ def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("checkpoint")
     ap.add_argument("--data", default="train/data/train")
+    ap.add_argument("--true-distances", action="store_true", help="the true sensors' distances instead of the measured")
     a = ap.parse_args(sys.argv[1:] if argv is None else argv)
     torch.set_num_threads(1)
-    res = branch_errors(a.checkpoint, a.data)
-    print(f"step {res['step']}, {res['windows']} validation windows; leaf error, head-pelvis units")
+    res = branch_errors(a.checkpoint, a.data, a.true_distances)
+    print(f"step {res['step']}, {res['windows']} validation windows, {'true' if a.true_distances else 'measured'} "
+          "distances; leaf error, head-pelvis units")
     for k in ("p_lstm", "p_gcn", "p_fused"):
         if k in res:
             print(f"  {k:8s} {res[k]['mean']:.4f}  " + "  ".join(f"{s} {v:.3f}" for s, v in res[k]["per_leaf"].items()))

@@ -14,7 +14,9 @@ Robustness (`--robustness`), as perturbations of the shard's features that mimic
 the host pipeline would emit (or pass builder-made perturbed shards with `--shards DIR`,
 and leave `--robustness` off):
 - `noise_xK` (paper Fig. 9): the pipeline's distance error is scaled by K,
-  d' = d_true + K (d - d_true), in head-pelvis units (d_true from `distance_true_m`).
+  d' = d_true + K (d - d_true), in head-pelvis units (d_true from `distance_true_m`);
+  `noise_x0` gives the true distances (the paper's Table 1 tests with such), which shows
+  how much a model reads them at all.
   The filtered error keeps its temporal correlation; a re-run of the EKF on K-times
   noisier ranges would filter it somewhat differently.
 - `rounds_dropped_10pct`: 10 % of the 25 Hz UWB rounds are lost at random; frames of a
@@ -51,7 +53,7 @@ REPO = Path(__file__).resolve().parents[1]
 KINDS = ("uip", "imu_only", "no_gcn")
 SLOW_ACC = 1.0  # m/s^2, clip mean acceleration split (paper Table 2)
 PAIRED = ("sip_err_deg", "pos_err_cm", "jitter_km_s3")  # figures kept per clip (res["per_clip"])
-NOISE_SCALES = (0.5, 1.0, 1.5, 2.0, 3.0)
+NOISE_SCALES = (0.0, 0.5, 1.0, 1.5, 2.0, 3.0)  # x0: perfect distances (paper Table 1)
 DRIFT_RATES_DEG_S = (1.0, 3.0)
 UWB_ROUND_HZ = 25.0
 

@@ -84,9 +84,11 @@ def render(res: dict, onnx: dict | None, runs: Path, out_path: Path, stage1: Pat
            "Made by:", "",
            "    python -m train.train --config train/configs/full.py      # stage 1 (IMU only), then stage 2 (all three)",
            "    python -m train.export --runs train/runs/refine --models uip --out public/models",
-           "    python -m train.evaluate --model public/models --models uip --robustness --json uip.json   # the shipped file",
+           "    python -m train.evaluate --runs train/runs/refine --models uip --robustness --json uip.json",
            "    python -m train.evaluate --runs train/runs/refine --models imu_only,no_gcn --robustness --json baselines.json",
-           "    python -m train.report docs/results/pose.json --merge uip.json baselines.json --scratch docs/results/pose-scratch.json", ""]
+           "    python -m train.evaluate --model public/models --models uip --json onnx.json            # the shipped file",
+           "    python -m train.report docs/results/pose.json --merge uip.json baselines.json --onnx onnx.json \\",
+           "        --scratch docs/results/pose-scratch.json", ""]
     out += ["## Overall (Table 2 style)", ""] + table(models, None, True) + [""]
     gt = next(iter(models.values()))
     if "jitter_gt_km_s3" in gt:
@@ -113,9 +115,9 @@ def render(res: dict, onnx: dict | None, runs: Path, out_path: Path, stage1: Pat
         if "no_gcn" in models:
             g = models["no_gcn"]
             out += [f"Ablation: distances into the LSTM without the GCN change the position error by "
-                    f"{rel(g['pos_err_cm'], i['pos_err_cm']):+.1f} % and the jitter by {rel(g['jitter_km_s3'], i['jitter_km_s3']):+.1f} % "
-                    f"against IMU only; the DA-GCN on top (UIP) by {rel(u['pos_err_cm'], g['pos_err_cm']):+.1f} % and "
-                    f"{rel(u['jitter_km_s3'], g['jitter_km_s3']):+.1f} % against that.", ""]
+                    f"{rel(g['pos_err_cm'], i['pos_err_cm']):+.2f} % and the jitter by {rel(g['jitter_km_s3'], i['jitter_km_s3']):+.2f} % "
+                    f"against IMU only; the DA-GCN on top (UIP) by {rel(u['pos_err_cm'], g['pos_err_cm']):+.2f} % and "
+                    f"{rel(u['jitter_km_s3'], g['jitter_km_s3']):+.2f} % against that.", ""]
 
     if scratch and "uip" in scratch["models"] and "imu_only" in scratch["models"]:
         sm = scratch["models"]
@@ -135,7 +137,7 @@ def render(res: dict, onnx: dict | None, runs: Path, out_path: Path, stage1: Pat
     if rob:
         names = list(next(iter(rob.values())))
         out += ["## Robustness (`--robustness`)", "",
-                "Distance noise scaled ×K about the truth (paper Fig. 9), 10 % of UWB rounds dropped, one limb node "
+                "Distance noise scaled ×K about the truth (paper Fig. 9; ×0: the true distances), 10 % of UWB rounds dropped, one limb node "
                 "without UWB (its five distances NaN, each clip a different node), and every node's heading drifting "
                 "at K °/s, each its own way (the IMU features only: UWB does not drift); definitions in "
                 "`train/evaluate.py`.", "",

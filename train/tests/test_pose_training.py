@@ -150,6 +150,9 @@ def test_branch_errors_of_the_tiny_run(tiny_run):
     assert res["windows"] > 0 and set(res) >= {"p_lstm", "p_gcn", "p_fused", "gate"}
     assert res["p_fused"]["mean"] <= res["p_lstm"]["mean"] + res["p_gcn"]["mean"] + 1e-6
     assert 0.0 <= res["gate"]["gcn_only"] <= 1.0 and len(res["p_gcn"]["per_leaf"]) == 5
+    true = branch_errors(str(run_dir / "best.pt"), str(data), true_distances=True)
+    assert true["p_lstm"]["mean"] == pytest.approx(res["p_lstm"]["mean"], abs=1e-7)  # UIP's LSTM reads no distances
+    assert true["p_gcn"]["mean"] != pytest.approx(res["p_gcn"]["mean"], abs=1e-6)  # its GCN does
 
 
 def test_two_stage_training_warm_starts_stage_two_from_stage_one(tiny_run, tmp_path, capsys):
