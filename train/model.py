@@ -39,7 +39,7 @@ from train.layout import (ACC, DIST, FOOT_JOINTS, FPS, N_JOINTS, N_LEAVES, N_PAI
 
 class ModelKind(str, Enum):
     """Which network: the full model and the two ablations of the paper's Table 3."""
-    UIP = "uip"  # LSTM + DA-GCN, acceleration-gated fusion, decoder with distances
+    UIP = "uip"  # LSTM + DA-GCN, acceleration-gated fusion, decoder with distances (unless decoder_distances=False)
     IMU_ONLY = "imu_only"  # "w/o inter-sensor distances": no distances anywhere, no GCN
     NO_GCN = "no_gcn"  # "w/o DA-GCN": distances concatenated to the LSTM input, no GCN
 
