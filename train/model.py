@@ -24,7 +24,7 @@ predicted root velocity and the stance foot (TransPose style), closed form, per 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from enum import Enum
 
 import numpy as np
@@ -62,6 +62,22 @@ class ModelConfig:
     acc_scale: float = 1.0 / 30.0  # accelerations are multiplied by this inside the nets only
     contact_low: float = 0.5  # stance-foot probability where foot-based translation starts
     contact_high: float = 0.9  # ... and where it takes over fully from the root velocity
+
+
+def effective_args(args: dict) -> dict:
+    """Model args as they shape the network: defaults filled in for fields added after a
+    checkpoint was written (each new field defaults to the old behaviour), and fields the
+    kind does not use dropped (a GCN setting of IMU only). Two args dicts build the same
+    network exactly when these are equal: what resuming a run checks."""
+    a = {**asdict(ModelConfig()), **args}
+    kind = ModelKind(a["kind"])
+    unused = set()
+    if kind != ModelKind.UIP:
+        unused |= {"gcn_hidden", "gcn_blocks", "gcn_prior", "corr_smoothing", "corr_window", "decoder_distances",
+                   "acc_low", "acc_high", "gate_window"}
+    elif not a["gcn_prior"] or a["corr_smoothing"] == 0:
+        unused |= {"corr_smoothing", "corr_window"}
+    return {k: v for k, v in a.items() if k not in unused}
 
 
 # --- rotations (torch, exportable to ONNX) -------------------------------------------------

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from train.model import ModelConfig, ModelKind, UIPModel, pose_losses, warm_start
+from train.model import ModelConfig, ModelKind, UIPModel, effective_args, pose_losses, warm_start
 from train.shards import (TRAIN_KEYS, HeadingAugment, WindowSampler, fixed_windows, load_split, split_train_val,
                           to_batch)
 
@@ -178,7 +178,7 @@ def train_one(cfg: TrainConfig, kind: str, train_clips, val_clips, device) -> Pa
     step, best, elapsed = 0, math.inf, 0.0
     if (run_dir / "ckpt.pt").is_file():
         ck = torch.load(run_dir / "ckpt.pt", map_location=device, weights_only=False)
-        if ck["model_args"] != asdict(margs):
+        if effective_args(ck["model_args"]) != effective_args(asdict(margs)):
             raise SystemExit(f"{run_dir}/ckpt.pt was trained with {ck['model_args']}, not {asdict(margs)}: use another --name")
         model.load_state_dict(ck["model"])
         opt.load_state_dict(ck["optimizer"])

@@ -279,3 +279,17 @@ def test_distance_pull_points_where_the_measurements_disagree():
     assert pull[[m for m in range(6) if m not in (i, j)]].abs().max() < 1e-6
     longer[..., k] = float("nan")
     assert distance_pull(pts, longer).abs().max() < 1e-6
+
+
+def test_effective_args_fill_new_fields_and_drop_what_the_kind_does_not_use():
+    """Resuming compares these: a checkpoint written before a field existed, or a baseline
+    run whose config also set GCN options, still resumes; a real change does not."""
+    from dataclasses import asdict
+    from train.model import effective_args
+    old = {k: v for k, v in asdict(ModelConfig(kind="imu_only")).items() if k not in ("corr_smoothing", "decoder_distances")}
+    assert effective_args(old) == effective_args(asdict(ModelConfig(kind="imu_only", gcn_prior=True, corr_smoothing=0.8)))
+    assert effective_args(old) != effective_args(asdict(ModelConfig(kind="imu_only", hidden=128)))
+    uip = asdict(ModelConfig(kind="uip", gcn_prior=True))
+    assert effective_args(uip) == effective_args({**uip, "corr_window": 10})  # no smoothing: its window is moot
+    assert effective_args(uip) != effective_args({**uip, "corr_smoothing": 0.8})
+    assert effective_args(uip) != effective_args({**uip, "decoder_distances": False})
