@@ -31,6 +31,7 @@ def branch_errors(ckpt_path: str, data_dir: str, true_distances: bool = False) -
     _, val = split_train_val(load_split(data_dir, TRAIN_KEYS), cfg["val_fraction"], cfg["seed"])
     windows = fixed_windows(val, cfg["seq_len"], cfg["eval_windows"])
     errs: dict[str, list[np.ndarray]] = {"p_lstm": [], "p_gcn": [], "p_fused": []}
+    cm: dict[str, list[np.ndarray]] = {k: [] for k in errs}  # the same errors in cm (the wearer's head-pelvis)
     gates = []
     with torch.no_grad():
         for i in range(0, len(windows), cfg["batch_size"]):
@@ -43,13 +44,15 @@ def branch_errors(ckpt_path: str, data_dir: str, true_distances: bool = False) -
             for k in errs:
                 if out[k] is not None:
                     errs[k].append((out[k] - target).norm(dim=-1).numpy())
+                    cm[k].append(100.0 * ((out[k] - target).norm(dim=-1) * b["head_pelvis_m"][..., None]).numpy())
             if out["gate"] is not None:
                 gates.append(out["gate"].numpy())
     res = {"step": ck["step"], "windows": len(windows)}
     for k, v in errs.items():
         if v:
             e = np.concatenate(v)
-            res[k] = {"mean": float(e.mean()), "per_leaf": dict(zip(SENSORS[:5], e.mean((0, 1)).round(4).tolist()))}
+            res[k] = {"mean": float(e.mean()), "mean_cm": float(np.concatenate(cm[k]).mean()),
+                      "per_leaf": dict(zip(SENSORS[:5], e.mean((0, 1)).round(4).tolist()))}
     if gates:
         g = np.concatenate(gates)
         res["gate"] = {"lstm_weight_mean": float(g.mean()), "gcn_only": float((g == 0).mean()), "lstm_only": float((g == 1).mean())}
@@ -68,7 +71,7 @@ def main(argv: list[str] | None = None) -> dict:
           "distances; leaf error, head-pelvis units")
     for k in ("p_lstm", "p_gcn", "p_fused"):
         if k in res:
-            print(f"  {k:8s} {res[k]['mean']:.4f}  " + "  ".join(f"{s} {v:.3f}" for s, v in res[k]["per_leaf"].items()))
+            print(f"  {k:8s} {res[k]['mean']:.4f} ({res[k]['mean_cm']:.1f} cm)  " + "  ".join(f"{s} {v:.3f}" for s, v in res[k]["per_leaf"].items()))
     if "gate" in res:
         g = res["gate"]
         print(f"  gate: LSTM weight {g['lstm_weight_mean']:.3f} on average; GCN alone in {100 * g['gcn_only']:.0f} % of "

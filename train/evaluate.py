@@ -100,6 +100,20 @@ def robustness_inputs(clips: list[Clip], seed: int = 0) -> dict[str, list[np.nda
     return sets
 
 
+def distance_error_cm(clips: list[Clip]) -> dict[str, float]:
+    """How far the distances the models read are from the truth, in cm: the normalised
+    input scaled back by the true head-pelvis distance, against the true sensor distances
+    (missing distances left out)."""
+    errs = []
+    for c in clips:
+        true = c.data["distance_true_m"].astype(np.float64)
+        read = c.data["model_input"][:, DIST].astype(np.float64) * true[:, HEAD_PELVIS_PAIR:HEAD_PELVIS_PAIR + 1]
+        e = 100.0 * (read - true)
+        errs.append(e[np.isfinite(e)])
+    e = np.concatenate(errs)
+    return {"mean_abs": float(np.abs(e).mean()), "rmse": float(np.sqrt((e ** 2).mean())), "mean": float(e.mean())}
+
+
 # --- predictors --------------------------------------------------------------------------------
 def torch_predictor(run_dir: Path) -> Predictor:
     import torch
@@ -195,7 +209,8 @@ def main(argv: list[str] | None = None) -> dict:
     body = load_body()
     results = {"models": {}, "shards": str(a.shards), "clips": len(clips),
                "source": str(a.model or a.runs), "runner": "onnxruntime, streaming" if a.model else "pytorch, sequence",
-               "convention": f"root and joints {list(IGNORED_JOINTS)} identity in prediction and ground truth; canonical body FK"}
+               "convention": f"root and joints {list(IGNORED_JOINTS)} identity in prediction and ground truth; canonical body FK",
+               "distance_error_cm": distance_error_cm(clips)}
     for kind in a.models.split(","):
         predict = onnx_predictor(a.model / f"{kind}.onnx") if a.model else torch_predictor(a.runs / kind)
         res = evaluate(predict, clips, body=body)

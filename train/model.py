@@ -199,16 +199,19 @@ for _k, (_i, _j) in enumerate(PAIRS):
     _PULL_SIGN[_i, _k], _PULL_SIGN[_j, _k] = 1.0, -1.0
 
 
+def pair_vectors(pts: torch.Tensor) -> torch.Tensor:
+    """(..., 6, 3) node positions -> (..., 15, 3): p_i - p_j for each pair k = (i, j)."""
+    return pts[..., _PAIR_I, :] - pts[..., _PAIR_J, :]
+
+
 def distance_pull(pts: torch.Tensor, dist: torch.Tensor) -> torch.Tensor:
     """(B, T, 6, 3) estimated node positions, (B, T, 15) measured distances (same units, NaN
     = missing) -> (B, T, 6, 3): per node, the sum over its pairs of (measured - estimated
     distance) times the unit vector from its partner to it: the way the measurements would
     move it (a missing distance pulls nowhere)."""
-    diff = pts[..., _PAIR_I, :] - pts[..., _PAIR_J, :]  # (B, T, 15, 3) from j to i
+    diff = pair_vectors(pts)  # (B, T, 15, 3) from j to i
     length = (diff.pow(2).sum(-1, keepdim=True) + 1e-9).sqrt()
-    ok = torch.isfinite(dist)
-    residual = torch.where(ok, dist, torch.zeros_like(dist)) - length[..., 0]
-    residual = torch.where(ok, residual, torch.zeros_like(residual))  # (B, T, 15)
+    residual = torch.where(torch.isfinite(dist), dist - length[..., 0], torch.zeros_like(dist))  # (B, T, 15)
     return _PULL_SIGN.to(pts.dtype) @ (residual[..., None] * diff / length)  # (6, 15) @ (B, T, 15, 3)
 
 
@@ -270,9 +273,8 @@ class CorrectionSmoother(nn.Module):
     """Causal low-pass of the DA-GCN's correction (gcn_prior): the weighted mean of the last
     W corrections with weights alpha^age, normalised. What the correction is for changes
     slowly (a limb's length, a node's heading error); the distance noise it passes on
-    changes from frame to frame, and the jitter metric (a third difference) is all high
-    frequency: measured without it, the correction added 0.4 % jitter while it cut 0.8 %
-    of SIP error. State `corr_hist` (B, W-1, 15): the previous W-1 corrections (zeros)."""
+    changes from frame to frame, and the jitter metric (a third difference) weighs high
+    frequencies most. State `corr_hist` (B, W-1, 15): the previous W-1 corrections (zeros)."""
 
     def __init__(self, cfg: ModelConfig):
         super().__init__()
@@ -431,27 +433,27 @@ def warm_start(model: UIPModel, source: dict[str, torch.Tensor]) -> dict[str, li
     the DA-GCN's output layer is zeroed, so P_s = P_t and the gate's blend is P_t: the
     distances then enter through what training learns from them, starting from the
     IMU-only optimum instead of from a random network (a seed's worth of noise apart)."""
-    kind = {"copied": [], "widened": [], "new": []}
+    done = {"copied": [], "widened": [], "new": []}
     own = model.state_dict()
     with torch.no_grad():
         for name, t in own.items():
             src = source.get(name)
             if src is not None and src.shape == t.shape:
                 t.copy_(src)
-                kind["copied"].append(name)
+                done["copied"].append(name)
             elif (src is not None and name.endswith("inp.weight") and src.dim() == 2
                   and src.shape[0] == t.shape[0] and src.shape[1] < t.shape[1]):
                 t.zero_()
                 t[:, :src.shape[1]] = src  # new inputs are appended after the source's
-                kind["widened"].append(name)
+                done["widened"].append(name)
             elif src is not None:
                 raise ValueError(f"warm start: {name} is {tuple(src.shape)} in the source, {tuple(t.shape)} here")
             else:
-                kind["new"].append(name)
+                done["new"].append(name)
         if model.gcn is not None and model.cfg.gcn_prior:
             model.gcn.out.w.zero_()
             model.gcn.out.bias.zero_()
-    return kind
+    return done
 
 
 # --- losses --------------------------------------------------------------------------------------
@@ -460,8 +462,7 @@ def warm_start(model: UIPModel, source: dict[str, torch.Tensor]) -> dict[str, li
 def pairwise_distances(p: torch.Tensor) -> torch.Tensor:
     """(..., 5, 3) leaf positions relative to the root -> (..., 15) distances among the six nodes."""
     pts = torch.cat([p, torch.zeros_like(p[..., :1, :])], -2)  # (..., 6, 3), pelvis at the origin
-    diff = pts[..., _PAIR_I, :] - pts[..., _PAIR_J, :]
-    return (diff.pow(2).sum(-1) + 1e-9).sqrt()  # eps: finite gradient at 0
+    return (pair_vectors(pts).pow(2).sum(-1) + 1e-9).sqrt()  # eps: finite gradient at 0
 
 
 def distance_aware_loss(p_hat, p_target, dist_measured, lam: float):

@@ -94,6 +94,11 @@ def render(res: dict, onnx: dict | None, runs: Path, out_path: Path, stage1: Pat
     if "jitter_gt_km_s3" in gt:
         out += [f"The ground truth's own jitter (same joints, same formula): {gt['jitter_gt_km_s3']:.3f} km/s³ overall, "
                 f"{gt['acc_le_1']['jitter_gt_km_s3']:.3f} on the slow clips and {gt['acc_gt_1']['jitter_gt_km_s3']:.3f} on the fast ones.", ""]
+    if "distance_error_cm" in res:
+        d = res["distance_error_cm"]
+        out += [f"The distances the models read (the normalised input × the true head–pelvis distance, against the true "
+                f"sensor distances, all pairs and frames): mean |error| {d['mean_abs']:.1f} cm, RMSE {d['rmse']:.1f} cm, "
+                f"mean {d['mean']:+.1f} cm.", ""]
     out += ["## Split by the clip's mean acceleration", "", "Mean |a| ≤ 1 m/s² (slow):", ""] + table(models, "acc_le_1", False)
     out += ["", "Mean |a| > 1 m/s² (fast):", ""] + table(models, "acc_gt_1", False) + [""]
 
@@ -170,9 +175,9 @@ def render(res: dict, onnx: dict | None, runs: Path, out_path: Path, stage1: Pat
                 f"{worst:.3f} %.", ""] + table({"uip": o}, None, True) + [""]
 
     walls = []
-    stages = [("stage 1: " + NAMES["imu_only"] + ", from scratch", stage1)] if stage1 else []
-    stages += [("stage 2: " + NAMES[kind] + ", from stage 1", runs / kind) for kind in ("uip", "no_gcn", "imu_only")]
-    for (label, run), kind in zip(stages, (["imu_only"] if stage1 else []) + ["uip", "no_gcn", "imu_only"]):
+    stages = [("stage 1: " + NAMES["imu_only"] + ", from scratch", stage1, "imu_only")] if stage1 else []
+    stages += [("stage 2: " + NAMES[kind] + ", from stage 1", runs / kind, kind) for kind in ("uip", "no_gcn", "imu_only")]
+    for label, run, kind in stages:
         f = run / "wall_time.json"
         if f.is_file():
             w = json.loads(f.read_text())

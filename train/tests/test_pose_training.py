@@ -129,6 +129,8 @@ def test_evaluate_checkpoint_and_onnx_agree(tiny_run, tmp_path):
     for k in ("sip_err_deg", "angle_err_deg", "pos_err_cm", "jitter_km_s3", "trans_err_2m_m", "trans_err_5m_m"):
         assert k in m
     assert np.isfinite(m["pos_err_cm"]) and set(m["robustness"]) >= {"noise_x3", "rounds_dropped_10pct", "node_distances_missing"}
+    d = json.loads(out.read_text())["distance_error_cm"]  # the distances the model read, against the truth
+    assert d["mean_abs"] > 0 and d["rmse"] >= d["mean_abs"] and abs(d["mean"]) <= d["mean_abs"]
     for k in evaluate.PAIRED:  # the per-clip sums and counts give back the overall figure
         total, count = np.sum([c[k] for c in m["per_clip"]], axis=0)
         assert total / count == pytest.approx(m[k], rel=1e-9)
@@ -148,6 +150,8 @@ def test_branch_errors_of_the_tiny_run(tiny_run):
     _, data, run_dir, _ = tiny_run
     res = branch_errors(str(run_dir / "best.pt"), str(data))
     assert res["windows"] > 0 and set(res) >= {"p_lstm", "p_gcn", "p_fused", "gate"}
+    # in cm: head-pelvis units times the wearer's head-pelvis distance (0.4-1.0 m on any adult)
+    assert 40 * res["p_lstm"]["mean"] < res["p_lstm"]["mean_cm"] < 100 * res["p_lstm"]["mean"]
     assert res["p_fused"]["mean"] <= res["p_lstm"]["mean"] + res["p_gcn"]["mean"] + 1e-6
     assert 0.0 <= res["gate"]["gcn_only"] <= 1.0 and len(res["p_gcn"]["per_leaf"]) == 5
     true = branch_errors(str(run_dir / "best.pt"), str(data), true_distances=True)
