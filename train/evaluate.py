@@ -1,7 +1,7 @@
 """Evaluates the pose models on the test split: accuracy, the Table-2 split and robustness.
 
     python -m train.evaluate [--runs train/runs/full | --model DIR] [--shards train/data/test]
-                             [--models uip,imu_only,no_gcn] [--robustness] [--json OUT]
+                             [--models uip,imu_only,no_gcn] [--robustness] [--frontier 0,0.1,..] [--json OUT]
 
 `--runs DIR` loads `DIR/<model>/best.pt` and runs each clip as one causal sequence
 (identical to streaming, see test_pose_model.py); `--model DIR` runs the exported
@@ -9,6 +9,9 @@
 Metrics (train/metrics.py): SIP error, global angle error, joint position error
 (root-aligned, cm), jitter (km/s^3), translation error over 2 m and 5 m of travel,
 overall and split by the clip's mean acceleration (<= / > 1 m/s^2, paper Table 2).
+Each model runs with the output low-pass its checkpoint holds (`pose_smoothing`, chosen
+by train/smoothing.py); `--frontier A,B,..` also runs it with each factor instead, which
+shows what smoothing costs each model in accuracy and buys in jitter.
 
 Robustness (`--robustness`), as perturbations of the shard's features that mimic what
 the host pipeline would emit (or pass builder-made perturbed shards with `--shards DIR`,
@@ -115,19 +118,22 @@ def distance_error_cm(clips: list[Clip]) -> dict[str, float]:
 
 
 # --- predictors --------------------------------------------------------------------------------
-def torch_predictor(run_dir: Path) -> Predictor:
+def torch_predictor(run_dir: Path, pose_smoothing: float | None = None) -> Predictor:
+    """best.pt (else ckpt.pt) of run_dir; pose_smoothing overrides the output low-pass it was given."""
     import torch
 
     from train.model import ModelConfig, UIPModel
     path = run_dir / "best.pt" if (run_dir / "best.pt").is_file() else run_dir / "ckpt.pt"
     ck = torch.load(path, map_location="cpu", weights_only=False)
-    model = UIPModel(ModelConfig(**ck["model_args"])).eval()
+    args = ck["model_args"] if pose_smoothing is None else {**ck["model_args"], "pose_smoothing": pose_smoothing}
+    model = UIPModel(ModelConfig(**args)).eval()
     model.load_state_dict(ck["model"])
 
     @torch.no_grad()
     def predict(x: np.ndarray):
         out, _ = model(torch.as_tensor(x, dtype=torch.float32)[None])
         return out["rot_local"][0].double().numpy(), out["root_pos"][0].double().numpy()
+    predict.pose_smoothing = model.cfg.pose_smoothing
     return predict
 
 
@@ -151,7 +157,15 @@ def onnx_predictor(onnx_path: Path, chunk: int = 8) -> Predictor:
             roots.append(named["root_pos_m"][0])
             s = {st["name"]: named[st["output"]] for st in states}
         return quat_wxyz_to_rotmat(np.concatenate(quats).astype(np.float64)), np.concatenate(roots).astype(np.float64)
+    predict.pose_smoothing = sidecar["model_args"].get("pose_smoothing", 0.0)
     return predict
+
+
+def dumps(results: dict) -> str:
+    """JSON with one line per [sum, count] pair of `per_clip` (indent 1 elsewhere): the
+    frontier's per-clip figures would otherwise take four lines each."""
+    import re
+    return re.sub(r"\[\n\s*(-?[0-9.eE+-]+),\n\s*([0-9]+)\n\s*\]", r"[\1, \2]", json.dumps(results, indent=1))
 
 
 # --- evaluation --------------------------------------------------------------------------------
@@ -195,9 +209,15 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--shards", type=Path, default=REPO / "train/data/test", help="test split shards (or builder-perturbed ones)")
     ap.add_argument("--models", help="comma-separated model kinds (default: all three; with --model, those whose .onnx the dir holds)")
     ap.add_argument("--robustness", action="store_true", help="also the perturbations (distance noise, dropped rounds, missing node, heading drift)")
+    ap.add_argument("--frontier", help="comma-separated output low-pass factors: each model's SIP error, position "
+                    "error and jitter with each instead of its own (train/smoothing.py), under res['frontier']")
     ap.add_argument("--max-clips", type=int, default=0, help="first N clips only (quick looks; 0: all)")
     ap.add_argument("--json", type=Path, help="write the results here")
+    ap.add_argument("--threads", type=int, default=1, help="torch CPU threads (1: see TrainConfig.threads)")
     a = ap.parse_args(sys.argv[1:] if argv is None else argv)
+    if not a.model:  # the ONNX runner needs no torch
+        import torch
+        torch.set_num_threads(a.threads)
 
     if a.models is None:
         a.models = ",".join(k for k in KINDS if not a.model or (a.model / f"{k}.onnx").is_file())
@@ -214,21 +234,29 @@ def main(argv: list[str] | None = None) -> dict:
     for kind in a.models.split(","):
         predict = onnx_predictor(a.model / f"{kind}.onnx") if a.model else torch_predictor(a.runs / kind)
         res = evaluate(predict, clips, body=body)
+        res["pose_smoothing"] = predict.pose_smoothing  # the output low-pass these figures are with
         if robust:
             res["robustness"] = {name: {k: v for k, v in evaluate(predict, clips, inp, body).items()
                                         if not k.startswith("acc_") and k != "per_clip"}
                                  for name, inp in robust.items()}
+        if a.frontier and not a.model:
+            res["frontier"] = {}
+            for alpha in (float(v) for v in a.frontier.split(",")):
+                f = evaluate(torch_predictor(a.runs / kind, alpha), clips, body=body)
+                res["frontier"][str(alpha)] = {k: f[k] for k in PAIRED} | {"per_clip": f["per_clip"]}
         if a.model:  # what the sidecar says about the exported checkpoint, for the report
             side = json.loads((a.model / f"{kind}.json").read_text())
             res["train"] = {**side.get("train", {}), "git": side.get("git"), "params": side.get("params")}
         results["models"][kind] = res
         print(f"{kind:9s} SIP {res['sip_err_deg']:6.2f} deg  angle {res['angle_err_deg']:6.2f} deg  pos {res['pos_err_cm']:6.2f} cm  "
               f"jitter {res['jitter_km_s3']:6.3f} km/s3  trans 2 m {res['trans_err_2m_m']} m  5 m {res['trans_err_5m_m']} m", flush=True)
+        for alpha, f in res.get("frontier", {}).items():
+            print(f"  output low-pass {alpha:5s}     SIP {f['sip_err_deg']:6.2f}  pos {f['pos_err_cm']:6.2f}  jitter {f['jitter_km_s3']:6.3f}")
         for name, r in res.get("robustness", {}).items():
             print(f"  {name:24s} SIP {r['sip_err_deg']:6.2f}  pos {r['pos_err_cm']:6.2f}  jitter {r['jitter_km_s3']:6.3f}")
     if a.json:
         a.json.parent.mkdir(parents=True, exist_ok=True)
-        a.json.write_text(json.dumps(results, indent=1))
+        a.json.write_text(dumps(results))
     return results
 
 

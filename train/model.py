@@ -56,6 +56,9 @@ class ModelConfig:
     corr_smoothing: float = 0.0  # gcn_prior: per-frame factor of the causal low-pass on that correction; 0 = none
     corr_window: int = 30  # ... frames of it kept (0.5 s; at 0.8, 0.8^30 < 0.1 % of the weight is cut off)
     decoder_distances: bool = True  # UIP's decoder also reads the distances (no_gcn's always does)
+    pose_smoothing: float = 0.0  # per-frame factor of a causal low-pass on the output joint rotations; 0 = none.
+    # Not trained with: chosen after training on validation clips (train/smoothing.py), any kind
+    pose_window: int = 30  # ... frames of it kept (at 0.5, 0.5^30: nothing is cut off)
     acc_low: float = 2.0  # m/s^2: at or below, leaf position from the GCN only (Eq. 8)
     acc_high: float = 8.0  # m/s^2: at or above, from the LSTM only
     gate_window: int = 15  # frames (0.25 s) of past |a| averaged for the gate; causal
@@ -67,8 +70,9 @@ class ModelConfig:
 def effective_args(args: dict) -> dict:
     """Model args as they shape the network: defaults filled in for fields added after a
     checkpoint was written (each new field defaults to the old behaviour), and fields the
-    kind does not use dropped (a GCN setting of IMU only). Two args dicts build the same
-    network exactly when these are equal: what resuming a run checks."""
+    kind does not use dropped (a GCN setting of IMU only), as is the output low-pass, which
+    is chosen after training. Two args dicts train the same network exactly when these are
+    equal: what resuming a run checks."""
     a = {**asdict(ModelConfig()), **args}
     kind = ModelKind(a["kind"])
     unused = set()
@@ -77,6 +81,7 @@ def effective_args(args: dict) -> dict:
                    "acc_low", "acc_high", "gate_window"}
     elif not a["gcn_prior"] or a["corr_smoothing"] == 0:
         unused |= {"corr_smoothing", "corr_window"}
+    unused |= {"pose_smoothing", "pose_window"}  # set after training: a post-filter, no weights
     return {k: v for k, v in a.items() if k not in unused}
 
 
@@ -269,25 +274,30 @@ class DAGCN(nn.Module):
         return p if prior is None else prior + p
 
 
-class CorrectionSmoother(nn.Module):
-    """Causal low-pass of the DA-GCN's correction (gcn_prior): the weighted mean of the last
-    W corrections with weights alpha^age, normalised. What the correction is for changes
-    slowly (a limb's length, a node's heading error); the distance noise it passes on
-    changes from frame to frame, and the jitter metric (a third difference) weighs high
-    frequencies most. State `corr_hist` (B, W-1, 15): the previous W-1 corrections (zeros)."""
+class CausalSmoother(nn.Module):
+    """Causal low-pass: the weighted mean of the last W values with weights alpha^age,
+    normalised (an exponential moving average cut off after W frames, so that streaming
+    needs a fixed-size state). State (B, W-1, C): the previous W-1 values, zeros at the
+    start. Used twice:
+    - on the DA-GCN's correction (`corr_smoothing`): what it is for changes slowly (a
+      limb's length, a node's heading error), the distance noise it passes on changes
+      from frame to frame;
+    - on the decoder's joint rotations (`pose_smoothing`), as orthonormal 6D columns: the
+      zero history then only scales the first frames' means, which Gram-Schmidt undoes,
+      so the start needs no special case."""
 
-    def __init__(self, cfg: ModelConfig):
+    def __init__(self, channels: int, alpha: float, window: int):
         super().__init__()
-        assert 0.0 < cfg.corr_smoothing < 1.0 and cfg.corr_window >= 2, "corr_smoothing in (0, 1), corr_window >= 2"
-        self.window = cfg.corr_window
-        w = cfg.corr_smoothing ** torch.arange(cfg.corr_window - 1, -1, -1, dtype=torch.float32)  # oldest first
-        self.register_buffer("kernel", (w / w.sum()).expand(3 * N_LEAVES, 1, -1).clone(), persistent=False)
+        assert 0.0 < alpha < 1.0 and window >= 2, f"smoothing factor in (0, 1) and window >= 2, got {alpha}, {window}"
+        self.window = window
+        w = alpha ** torch.arange(window - 1, -1, -1, dtype=torch.float32)  # oldest first
+        self.register_buffer("kernel", (w / w.sum()).expand(channels, 1, -1).clone(), persistent=False)
 
-    def forward(self, corr: torch.Tensor, hist: torch.Tensor):
-        b, t = corr.shape[:2]
-        full = torch.cat([hist, corr.reshape(b, t, -1)], 1)  # (B, W-1+T, 15)
-        out = F.conv1d(full.transpose(1, 2), self.kernel.to(corr.dtype), groups=3 * N_LEAVES).transpose(1, 2)
-        return out.reshape(b, t, N_LEAVES, 3), full[:, -(self.window - 1):]
+    def forward(self, x: torch.Tensor, hist: torch.Tensor):
+        """x (B, T, C), hist (B, W-1, C) -> smoothed (B, T, C), new hist."""
+        full = torch.cat([hist, x], 1)  # (B, W-1+T, C)
+        out = F.conv1d(full.transpose(1, 2), self.kernel.to(x.dtype), groups=x.shape[-1]).transpose(1, 2)
+        return out, full[:, -(self.window - 1):]
 
 
 class AccelerationGate(nn.Module):
@@ -350,8 +360,9 @@ class UIPModel(nn.Module):
         self.pos_lstm = RecurrentNet(n_imu + (N_PAIRS if self.kind == ModelKind.NO_GCN else 0), 3 * N_LEAVES, cfg)
         self.gcn = DAGCN(cfg) if self.kind == ModelKind.UIP else None
         self.gate = AccelerationGate(cfg) if self.kind == ModelKind.UIP else None
-        self.smoother = (CorrectionSmoother(cfg) if self.kind == ModelKind.UIP and cfg.gcn_prior and cfg.corr_smoothing > 0
-                         else None)
+        self.smoother = (CausalSmoother(3 * N_LEAVES, cfg.corr_smoothing, cfg.corr_window)
+                         if self.kind == ModelKind.UIP and cfg.gcn_prior and cfg.corr_smoothing > 0 else None)
+        self.pose_smoother = CausalSmoother(6 * N_REDUCED, cfg.pose_smoothing, cfg.pose_window) if cfg.pose_smoothing > 0 else None
         self.decoder_distances = self.kind == ModelKind.NO_GCN or (self.kind == ModelKind.UIP and cfg.decoder_distances)
         # Decoder outputs: 15 reduced-joint local rotations (6D), root velocity (3, m/s, root frame), 2 contact logits.
         self.n_out = 6 * N_REDUCED + 3 + 2
@@ -366,6 +377,8 @@ class UIPModel(nn.Module):
             spec["gate_hist"] = (batch, self.cfg.gate_window - 1, N_LEAVES)
         if self.smoother is not None:
             spec["corr_hist"] = (batch, self.cfg.corr_window - 1, 3 * N_LEAVES)
+        if self.pose_smoother is not None:
+            spec["pose_hist"] = (batch, self.cfg.pose_window - 1, 6 * N_REDUCED)
         spec.update(trans=(batch, 3), prev_feet=(batch, 2, 3), has_prev=(batch, 1))
         return spec
 
@@ -394,8 +407,8 @@ class UIPModel(nn.Module):
         if self.gcn is not None:
             p_s = self.gcn(ori, e_pairs, *((p_t.detach(), dist) if self.cfg.gcn_prior else ()))  # (B, T, 5, 3)
             if self.smoother is not None:
-                corr, new["corr_hist"] = self.smoother(p_s - p_t.detach(), s["corr_hist"])
-                p_s = p_t.detach() + corr
+                corr, new["corr_hist"] = self.smoother((p_s - p_t.detach()).reshape(b, t, -1), s["corr_hist"])
+                p_s = p_t.detach() + corr.reshape(b, t, N_LEAVES, 3)
             w, new["gate_hist"] = self.gate(leaf_acc_magnitude(acc), s["gate_hist"])  # (B, T, 5)
             out.update(p_gcn=p_s, gate=w, p_fused=w[..., None] * p_t + (1.0 - w[..., None]) * p_s)
 
@@ -404,6 +417,10 @@ class UIPModel(nn.Module):
         dec_in = [out["p_fused"].detach().reshape(b, t, -1), imu] + ([e_pairs] if self.decoder_distances else [])
         y, new["dec_h"], new["dec_c"] = self.decoder(torch.cat(dec_in, -1), s["dec_h"], s["dec_c"])
         rot_reduced = rot6d_to_rotmat(y[..., :6 * N_REDUCED].reshape(b, t, N_REDUCED, 6))  # (B, T, 15, 3, 3)
+        if self.pose_smoother is not None:  # low-pass the rotations' orthonormal first two columns
+            cols = rot_reduced[..., :2].transpose(-1, -2).reshape(b, t, -1)  # (B, T, 90): column 1, column 2 per joint
+            cols, new["pose_hist"] = self.pose_smoother(cols, s["pose_hist"])
+            rot_reduced = rot6d_to_rotmat(cols.reshape(b, t, N_REDUCED, 6))
         vel_root = y[..., 6 * N_REDUCED:6 * N_REDUCED + 3]  # (B, T, 3) m/s, root frame
         contact_logit = y[..., 6 * N_REDUCED + 3:]  # (B, T, 2)
 

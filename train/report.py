@@ -19,6 +19,8 @@ import json
 import sys
 from pathlib import Path
 
+from train.evaluate import dumps
+
 REPO = Path(__file__).resolve().parents[1]
 NAMES = {"uip": "UIP (ours)", "imu_only": "IMU only (w/o inter-sensor distances)", "no_gcn": "w/o DA-GCN (distances into the LSTM)"}
 METRICS = [("sip_err_deg", "SIP err (°)", 2), ("angle_err_deg", "angle err (°)", 2), ("pos_err_cm", "pos err (cm)", 2),
@@ -61,6 +63,57 @@ def table(models: dict, key: str | None, with_trans: bool) -> list[str]:
     return lines
 
 
+def smoothing_section(models: dict, runs: Path) -> list[str]:
+    """The output low-pass: each model's factor and the rule's validation figures
+    (<run>/smoothing.json), and the test figures of every model at every factor (evaluate
+    --frontier), with UIP against IMU only at equal factors."""
+    rules = {k: json.loads((runs / k / "smoothing.json").read_text()) for k in ("uip", "no_gcn", "imu_only")
+             if (runs / k / "smoothing.json").is_file()}
+    fronts = {k: m["frontier"] for k, m in models.items() if "frontier" in m}
+    if not rules and not fronts:
+        return []
+    out = ["## Output low-pass (`train/smoothing.py`)", "",
+           "Each model's output joint rotations pass a causal low-pass, `pose_smoothing` = α: the α^age-weighted mean "
+           "of the last 30 frames' rotations (their first two columns, re-orthonormalised; `model.CausalSmoother`), a "
+           "mean delay of α/(1−α) frames. It has no weights and is not trained with; α is chosen after training, on "
+           "the validation clips, by one rule for every kind (`python -m train.smoothing`, run by stage 2 itself): a model "
+           "may spend at most half of its validation accuracy gain over IMU only (unsmoothed) on smoothness, i.e. "
+           "the strongest α (steps of 0.01) at which its SIP and position errors stay within its own unsmoothed "
+           "error plus half the gap to IMU only's. IMU only has no gain to spend.", ""]
+    if rules:
+        r0 = next(iter(rules.values()))
+        out += [f"Validation ({r0['validation_clips']} clips, {r0['validation_frames']:,} frames, held out of training):", "",
+                "| model | α | SIP err (°) | pos err (cm) | jitter (km/s³) | delay |", "|---|---|---|---|---|---|"]
+        for kind, r in rules.items():
+            f0, f = r["tried"]["0.0"], r["tried"][str(r["chosen"])]
+            out.append(f"| {NAMES[kind]} | {r['chosen']:.2f} | {f0['sip_err_deg']:.3f} → {f['sip_err_deg']:.3f} | "
+                       f"{f0['pos_err_cm']:.3f} → {f['pos_err_cm']:.3f} | {f0['jitter_km_s3']:.4f} → {f['jitter_km_s3']:.4f} | "
+                       f"{1000 * r['chosen'] / (1 - r['chosen']) / 60:.1f} ms |")
+        out.append("")
+    if fronts:
+        alphas = list(next(iter(fronts.values())))
+        kinds = [k for k in ("uip", "no_gcn", "imu_only") if k in fronts]
+        out += ["Test split, every model at each α (`--frontier`): SIP error (°) / position error (cm) / jitter (km/s³):", "",
+                "| α | " + " | ".join(NAMES[k] for k in kinds) + " |", "|---" * (len(kinds) + 1) + "|"]
+        for a in alphas:
+            out.append(f"| {float(a):.2f} | " + " | ".join(
+                f"{fronts[k][a]['sip_err_deg']:.2f} / {fronts[k][a]['pos_err_cm']:.2f} / {fronts[k][a]['jitter_km_s3']:.3f}"
+                for k in kinds) + " |")
+        out.append("")
+        if "uip" in fronts and "imu_only" in fronts:
+            out += ["UIP against IMU only at the same α (paired 95 % intervals as above):", "",
+                    "| α | SIP error | position error | jitter |", "|---|---|---|---|"]
+            for a in alphas:
+                u, i = fronts["uip"][a], fronts["imu_only"][a]
+                cells = []
+                for key in ("sip_err_deg", "pos_err_cm", "jitter_km_s3"):
+                    ci = paired_interval(u, i, key)
+                    cells.append(f"{rel(u[key], i[key]):+.2f} %" + ("" if ci is None else f" ({ci[0]:+.2f} … {ci[1]:+.2f})"))
+                out.append(f"| {float(a):.2f} | " + " | ".join(cells) + " |")
+            out.append("")
+    return out
+
+
 ANALYSIS_BEGIN, ANALYSIS_END = "<!-- analysis: written by hand, kept by train.report -->", "<!-- /analysis -->"
 
 
@@ -82,14 +135,20 @@ def render(res: dict, onnx: dict | None, runs: Path, out_path: Path, stage1: Pat
            f"Runner: {res['runner']}. Convention: {res['convention']} (the reference evaluator's; metric definitions in "
            "`train/metrics.py`, after `../shared/reference.md`).", "",
            "Made by:", "",
-           "    python -m train.train --config train/configs/full.py      # stage 1 (IMU only), then stage 2 (all three)",
+           "    python -m train.train --config train/configs/full.py      # stage 1 (IMU only), then stage 2 (all three)"
+           " and each model's output low-pass",
            "    python -m train.export --runs train/runs/refine --models uip --out public/models",
-           "    python -m train.evaluate --runs train/runs/refine --models uip --robustness --json uip.json",
-           "    python -m train.evaluate --runs train/runs/refine --models imu_only,no_gcn --robustness --json baselines.json",
+           "    F=0,0.05,0.08,0.1,0.2,0.3,0.5     # output low-pass factors of the frontier table",
+           "    python -m train.evaluate --runs train/runs/refine --models uip --robustness --frontier $F --json uip.json",
+           "    python -m train.evaluate --runs train/runs/refine --models imu_only,no_gcn --robustness --frontier $F --json baselines.json",
            "    python -m train.evaluate --model public/models --models uip --json onnx.json            # the shipped file",
            "    python -m train.report docs/results/pose.json --merge uip.json baselines.json --onnx onnx.json \\",
            "        --scratch docs/results/pose-scratch.json", ""]
     out += ["## Overall (Table 2 style)", ""] + table(models, None, True) + [""]
+    if any("pose_smoothing" in m for m in models.values()):
+        out += ["Each model with its output low-pass (below; α " + ", ".join(
+            f"{NAMES[k].split(' (')[0]} {models[k].get('pose_smoothing', 0.0):.2f}" for k in ("uip", "no_gcn", "imu_only")
+            if k in models) + ").", ""]
     gt = next(iter(models.values()))
     if "jitter_gt_km_s3" in gt:
         out += [f"The ground truth's own jitter (same joints, same formula): {gt['jitter_gt_km_s3']:.3f} km/s³ overall, "
@@ -137,6 +196,8 @@ def render(res: dict, onnx: dict | None, runs: Path, out_path: Path, stage1: Pat
                 out.append(f"| {NAMES[kind]} | " + " | ".join(f"{rel(sm[kind][k], sm['imu_only'][k]):+.1f} %"
                                                            for k in ("sip_err_deg", "pos_err_cm", "jitter_km_s3")) + " |")
         out.append("")
+
+    out += smoothing_section(models, runs)
 
     rob = {k: m["robustness"] for k, m in models.items() if "robustness" in m}
     if rob:
@@ -222,6 +283,8 @@ def render_card(res: dict, runs: Path, sidecar: dict, stage1: Path | None = None
         "6 root-frame orientations, 15 distances over the head-pelvis distance; NaN = not measured) |",
         "| output | 24 SMPL-order local joint rotations (quaternions), pelvis position, foot contact probabilities |",
         f"| ONNX | opset {sidecar['opset']}, onnxruntime-web wasm backend in the app |",
+        f"| output low-pass | α = {sidecar.get('model_args', {}).get('pose_smoothing', 0.0):.2f} per frame on the joint "
+        "rotations, in the file (chosen on validation clips, `train/smoothing.py`) |",
         f"| training | `python -m train.train --config train/configs/full.py` ({w['how']}, "
         f"{w['wall_s'] / 60:.0f} min on a 2-core CPU, seed 1337) |" if w else
         f"| training | `python -m train.train --config train/configs/full.py` (seed 1337; this file is the best-validation "
@@ -257,7 +320,9 @@ def render_card(res: dict, runs: Path, sidecar: dict, stage1: Path | None = None
                          + "; `docs/results/pose.md` says by how much and why.")
         else:
             lines.append("- It beats the IMU-only baseline on SIP error, position error and jitter on this simulated test "
-                         "split, by less than the paper's real-data margins; `docs/results/pose.md` has the figures.")
+                         "split, by less than the paper's real-data margins; `docs/results/pose.md` has the figures."
+                         + (" Its jitter margin is its output low-pass's: with the same low-pass IMU only would jitter "
+                            "as little." if u.get("pose_smoothing", 0.0) > (i.get("pose_smoothing", 0.0)) else ""))
     lines += [
               "- Trained and tested on simulated sensors (real mocap, simulated IMU/UWB); not yet on real hardware.",
               "- The root translation drifts (see the translation errors); the pose is what this model is for.",
@@ -282,7 +347,7 @@ def main(argv=None):
         if any(p["clips"] != merged["clips"] or p["shards"] != merged["shards"] for p in parts):
             raise SystemExit("--merge: the files were evaluated on different shards")
         merged["runner"] = "; ".join(f"{k}: {p['runner']} ({p['source']})" for p in parts for k in p["models"])
-        a.results.write_text(json.dumps(merged, indent=1))
+        a.results.write_text(dumps(merged))
     res = json.loads(a.results.read_text())
     onnx = json.loads(a.onnx.read_text()) if a.onnx else None
     scratch = None

@@ -26,6 +26,7 @@ import numpy as np
 import torch
 
 from train.model import ModelConfig, ModelKind, UIPModel, effective_args, pose_losses, warm_start
+from train.smoothing import select as select_pose_smoothing
 from train.shards import (TRAIN_KEYS, HeadingAugment, WindowSampler, fixed_windows, load_split, split_train_val,
                           to_batch)
 
@@ -44,6 +45,8 @@ class TrainConfig:
     init_from: str = ""  # a checkpoint (usually IMU only's best.pt) each model starts from (model.warm_start);
     # "": random init. Read only when the run has no ckpt.pt yet
     new_lr_scale: float = 1.0  # learning-rate factor of the tensors init_from does not hold (UIP's DA-GCN)
+    pose_smoothing_vs: str = ""  # a kind: after training, each model's output low-pass is chosen on the validation
+    # clips against that kind's accuracy (train/smoothing.py); "": none
     then: str = ""  # a config file trained after this one (its own settings only): e.g. stage 2 after stage 1
     threads: int = 1  # CPU threads for torch. 1: on the shared 2-core machine 2 OpenMP threads ran
     # 10-20x slower per step than 1 when other jobs were busy (spin-waiting); try 2 on an idle one
@@ -75,7 +78,7 @@ class TrainConfig:
     gcn_hidden: int = 64
     gcn_blocks: int = 2
     gcn_prior: bool = False  # the GCN corrects the LSTM's position estimate (model.DAGCN)
-    corr_smoothing: float = 0.0  # gcn_prior: causal low-pass factor on that correction (model.CorrectionSmoother)
+    corr_smoothing: float = 0.0  # gcn_prior: causal low-pass factor on that correction (model.CausalSmoother)
     corr_window: int = 30  # ... frames it spans
     decoder_distances: bool = True  # UIP's decoder also reads the distances
     gate_window: int = 15  # frames of past |a| for the fusion gate
@@ -126,7 +129,7 @@ def parse_config(argv: list[str]) -> TrainConfig:
             put(k, v, "command line")
         else:
             raise SystemExit(f"unexpected argument {a!r}: use --config FILE and --key=value")
-    for m in cfg.models.split(","):
+    for m in cfg.models.split(",") + ([cfg.pose_smoothing_vs] if cfg.pose_smoothing_vs else []):
         ModelKind(m)  # raises on an unknown model kind
     return cfg
 
@@ -295,6 +298,8 @@ def main(argv: list[str] | None = None) -> list[Path]:
     total = {"models": cfg.models, "wall_s": round(time.time() - t0, 1), "note": "this invocation (resumed runs count only their remaining part)"}
     (runs[0].parent / "wall_time.json").write_text(json.dumps(total, indent=1))
     print(f"done in {total['wall_s'] / 60:.1f} min: " + ", ".join(str(r) for r in runs))
+    if cfg.pose_smoothing_vs:
+        select_pose_smoothing(runs[0].parent, cfg.models.split(","), cfg.pose_smoothing_vs, val_clips)
     if cfg.then:
         print(f"then {cfg.then}")
         runs += main(["--config", str(repo_path(cfg.then))])

@@ -7,7 +7,7 @@ models = "uip,no_gcn,imu_only"
 init_from = "train/runs/full/imu_only/best.pt"
 data_dir = "train/data/train"
 gcn_prior = True  # UIP's DA-GCN corrects the LSTM estimate: it starts as IMU only (model.warm_start)
-corr_smoothing = 0.8  # ... through a causal low-pass (time constant 4 frames, 67 ms; model.CorrectionSmoother)
+corr_smoothing = 0.8  # ... through a causal low-pass (time constant 4 frames, 67 ms; model.CausalSmoother)
 decoder_distances = False  # UIP's distances enter through the DA-GCN only: in the decoder they added jitter
 epochs = 1
 steps_per_epoch = 900
@@ -16,5 +16,7 @@ eval_interval = 900  # validated once, at the end: with a shared start and a con
 lr = 1.1e-4  # stage 1's last rate: 1e-3 x 0.33^2
 new_lr_scale = 10.0  # the DA-GCN is new: it trains at the paper's 1e-3
 lr_decay_epochs = 1000  # constant
+pose_smoothing_vs = "imu_only"  # then each model's output low-pass: it may spend half its validation accuracy
+# gain over IMU only on smoothness (train/smoothing.py)
 heading_prob = 0.5  # as full.py
 pos_l2 = 1.0  # as full.py

@@ -220,6 +220,35 @@ def test_smoothed_correction_streams_like_the_sequence_and_is_the_causal_weighte
 
 
 
+@pytest.mark.parametrize("kind", ["imu_only", "uip"])
+def test_pose_smoothing_streams_like_the_sequence_and_low_passes_the_rotations(kind, clip):
+    """pose_smoothing: each output rotation is Gram-Schmidt of the alpha^age-weighted mean of
+    the last W unsmoothed rotations' first two columns (the zero history before the start
+    only scales those means), the same streamed frame by frame, and the rotations jerk less."""
+    torch.manual_seed(0)
+    raw = tiny_model(kind).double()
+    smooth = UIPModel(ModelConfig(**{**raw.cfg.__dict__, "pose_smoothing": 0.5, "pose_window": 8})).double().eval()
+    smooth.load_state_dict(raw.state_dict())
+    assert smooth.state_spec(1)["pose_hist"] == (1, 7, 6 * N_REDUCED) and "pose_hist" not in raw.state_spec(1)
+    x = as_input(clip, 50).double()
+    seq, seq_state, frames, state = sequence_and_stream(smooth, x)
+    for key in ("rot_local", "root_pos"):
+        assert torch.allclose(seq[key], torch.cat([f[key] for f in frames], 1), atol=1e-10), key
+    assert torch.allclose(seq_state["pose_hist"], state["pose_hist"], atol=1e-12)
+    with torch.no_grad():
+        ref, _ = raw(x)
+    cols = torch.cat([ref["rot_reduced"][..., 0], ref["rot_reduced"][..., 1]], -1)[0]  # (T, 15, 6)
+    w = 0.5 ** torch.arange(7, -1, -1, dtype=torch.float64)
+    for t in (0, 3, 30):  # before and after the window fills
+        past = cols[max(0, t - 7):t + 1]
+        mean = (w[-len(past):, None, None] * past).sum(0)
+        assert torch.allclose(seq["rot_reduced"][0, t], rot6d_to_rotmat(mean), atol=1e-10), t
+    r = seq["rot_reduced"]
+    assert torch.allclose(r @ r.transpose(-1, -2), torch.eye(3, dtype=r.dtype).expand_as(r), atol=1e-10)
+    jerk = lambda rot: (rot[:, 3:] - 3 * rot[:, 2:-1] + 3 * rot[:, 1:-2] - rot[:, :-3]).norm(dim=(-1, -2)).mean()
+    assert jerk(seq["rot_reduced"]) < 0.7 * jerk(ref["rot_reduced"])
+
+
 @pytest.mark.parametrize("kind", ["uip", "no_gcn", "imu_only"])
 def test_warm_start_from_imu_only_computes_what_it_computed(kind, clip):
     """model.warm_start: a model started from an IMU-only network gives its outputs exactly
@@ -293,3 +322,4 @@ def test_effective_args_fill_new_fields_and_drop_what_the_kind_does_not_use():
     assert effective_args(uip) == effective_args({**uip, "corr_window": 10})  # no smoothing: its window is moot
     assert effective_args(uip) != effective_args({**uip, "corr_smoothing": 0.8})
     assert effective_args(uip) != effective_args({**uip, "decoder_distances": False})
+    assert effective_args(uip) == effective_args({**uip, "pose_smoothing": 0.3})  # chosen after training

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from train import evaluate, export, train
+from train import evaluate, export, smoothing, train
 from train.model import ModelConfig, UIPModel
 from train.shards import ShardError, WindowSampler, load_split, split_train_val
 from train.tests.synthetic import write_synthetic_split
@@ -110,9 +110,12 @@ def test_export_onnx_parity_and_sidecar(tiny_run, tmp_path):
 
 
 @pytest.mark.parametrize("kind,extra", [("imu_only", {}), ("no_gcn", {}),
-                                        ("uip", {"gcn_prior": True, "corr_smoothing": 0.8, "decoder_distances": False})])
+                                        ("uip", {"gcn_prior": True, "corr_smoothing": 0.8, "decoder_distances": False,
+                                                 "pose_smoothing": 0.3}),
+                                        ("imu_only", {"pose_smoothing": 0.3})])
 def test_baselines_export_with_parity(kind, extra, tmp_path):
-    """The baselines, and UIP as stage 2 trains it (correction low-passed, its state exported)."""
+    """The baselines, and UIP as stage 2 trains it and smoothing.py sets it (correction and
+    output low-passed, their states exported)."""
     torch.manual_seed(0)
     model = UIPModel(ModelConfig(kind=kind, hidden=16, layers=2, **extra))
     path = export.export_model(model, tmp_path)
@@ -124,8 +127,12 @@ def test_evaluate_checkpoint_and_onnx_agree(tiny_run, tmp_path):
     _, data, run_dir, _ = tiny_run
     out = tmp_path / "res.json"
     ref = evaluate.main(["--runs", str(run_dir.parent), "--shards", str(data), "--models", "uip", "--max-clips", "1",
-                         "--robustness", "--json", str(out)])
+                         "--robustness", "--frontier", "0,0.5", "--json", str(out)])
     m = json.loads(out.read_text())["models"]["uip"]
+    assert m["pose_smoothing"] == 0.0 and set(m["frontier"]) == {"0.0", "0.5"}  # as trained, and each factor instead
+    for k in evaluate.PAIRED:
+        assert m["frontier"]["0.0"][k] == pytest.approx(m[k], rel=1e-9)
+    assert m["frontier"]["0.5"]["jitter_km_s3"] < 0.8 * m["jitter_km_s3"]
     for k in ("sip_err_deg", "angle_err_deg", "pos_err_cm", "jitter_km_s3", "trans_err_2m_m", "trans_err_5m_m"):
         assert k in m
     assert np.isfinite(m["pos_err_cm"]) and set(m["robustness"]) >= {"noise_x3", "rounds_dropped_10pct", "node_distances_missing"}
@@ -141,6 +148,13 @@ def test_evaluate_checkpoint_and_onnx_agree(tiny_run, tmp_path):
     onnx = evaluate.main(["--model", str(tmp_path / "onnx"), "--shards", str(data), "--models", "uip", "--max-clips", "1"])
     for k in ("sip_err_deg", "pos_err_cm", "jitter_km_s3"):
         assert onnx["models"]["uip"][k] == pytest.approx(ref["models"]["uip"][k], abs=1e-3)
+    smooth = UIPModel(ModelConfig(**{**ck["model_args"], "pose_smoothing": 0.5}))  # as train.smoothing leaves it
+    smooth.load_state_dict(ck["model"])
+    export.export_model(smooth, tmp_path / "onnx_smooth")
+    onnx = evaluate.main(["--model", str(tmp_path / "onnx_smooth"), "--shards", str(data), "--models", "uip", "--max-clips", "1"])
+    assert onnx["models"]["uip"]["pose_smoothing"] == 0.5
+    for k in ("sip_err_deg", "pos_err_cm", "jitter_km_s3"):
+        assert onnx["models"]["uip"][k] == pytest.approx(m["frontier"]["0.5"][k], abs=1e-3)
 
 
 def test_branch_errors_of_the_tiny_run(tiny_run):
@@ -167,14 +181,36 @@ def test_two_stage_training_warm_starts_stage_two_from_stage_one(tiny_run, tmp_p
     common = "\n".join(f"{k} = {v!r}" if not v.replace(".", "").isdigit() else f"{k} = {v}" for k, v in tiny.items())
     common += f"\ndata_dir = {str(data)!r}\nout_dir = {str(tmp_path / 'runs')!r}\nepochs = 1\n"
     stage2 = tmp_path / "stage2.py"
-    stage2.write_text(common + f"name = 'two'\nmodels = 'uip'\ngcn_prior = True\nsteps_per_epoch = 5\nnew_lr_scale = 10.0\n"
+    stage2.write_text(common + f"name = 'two'\nmodels = 'uip,imu_only'\ngcn_prior = True\nsteps_per_epoch = 5\n"
+                               f"new_lr_scale = 10.0\npose_smoothing_vs = 'imu_only'\n"
                                f"init_from = {str(tmp_path / 'runs/one/imu_only/best.pt')!r}\n")
     stage1 = tmp_path / "stage1.py"
     stage1.write_text(common + f"name = 'one'\nmodels = 'imu_only'\nsteps_per_epoch = 10\nthen = {str(stage2)!r}\n")
     runs = train.main(["--config", str(stage1)])
-    assert [r.parts[-2:] for r in runs] == [("one", "imu_only"), ("two", "uip")]
+    assert [r.parts[-2:] for r in runs] == [("one", "imu_only"), ("two", "uip"), ("two", "imu_only")]
     out = capsys.readouterr().out
     assert "[uip] warm start from" in out and "1 widened" in out
     ck = torch.load(runs[1] / "ckpt.pt", weights_only=False)
     assert ck["step"] == 5 and ck["config"]["init_from"].endswith("one/imu_only/best.pt")
     assert [g["lr_scale"] for g in ck["optimizer"]["param_groups"]] == [1.0, 10.0]
+    for run in runs[1:]:  # then each stage-2 model's output low-pass, chosen on the validation clips
+        best = torch.load(run / "best.pt", weights_only=False)
+        rule = json.loads((run / "smoothing.json").read_text())
+        assert best["model_args"]["pose_smoothing"] == rule["chosen"] == best["pose_smoothing_rule"]["chosen"]
+        assert rule["chosen"] in smoothing.GRID and "0.0" in rule["tried"] and rule["validation_frames"] > 0
+        assert f"[{run.name}] output low-pass alpha {rule['chosen']}" in out
+        assert torch.load(run / "ckpt.pt", weights_only=False)["model_args"]["pose_smoothing"] == 0.0  # resumes as trained
+
+
+def test_pose_smoothing_rule_spends_half_the_gain():
+    """smoothing.choose: the strongest alpha whose SIP and position errors stay within half
+    the model's gain over the reference; no gain, nothing spent; the walk stops at the first
+    alpha over the limit."""
+    ref = {"sip_err_deg": 10.0, "pos_err_cm": 5.0, "jitter_km_s3": 0.3}
+    curve = lambda sip, pos: {"sip_err_deg": sip, "pos_err_cm": pos, "jitter_km_s3": 0.0}
+    gain = {0.0: curve(9.0, 4.8), 0.1: curve(9.2, 4.85), 0.2: curve(9.4, 4.88), 0.3: curve(9.45, 4.9), 0.4: curve(9.6, 4.89)}
+    assert smoothing.choose(gain, ref) == 0.3  # limits 9.5 deg and 4.9 cm: 0.3 sits on one, 0.4 is over the other
+    assert smoothing.choose({**gain, 0.2: curve(9.4, 4.95)}, ref) == 0.1  # over at 0.2: 0.3 is not looked at
+    worse = {0.0: curve(10.5, 5.2), 0.1: curve(10.5, 5.2), 0.2: curve(10.6, 5.2)}
+    assert smoothing.choose(worse, ref) == 0.1  # no gain: only what costs nothing
+    assert smoothing.choose({0.0: ref, 0.1: curve(10.01, 5.0)}, ref) == 0.0

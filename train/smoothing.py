@@ -1,0 +1,129 @@
+"""Chooses each model's output low-pass (`ModelConfig.pose_smoothing`) on validation clips.
+
+    python -m train.smoothing --runs train/runs/refine [--reference imu_only]
+
+Why: a causal low-pass on the output joint rotations (`model.CausalSmoother`, factor
+alpha per frame) cuts jitter far faster than it costs accuracy (pose.md: alpha 0.2 takes
+12 % off IMU only's jitter for 0.1 % of its SIP error), so how far to smooth is a choice
+between accuracy and jitter, made once, here, by one rule for every kind:
+
+    a model may spend at most half of its validation accuracy gain over the reference
+    (IMU only, unsmoothed) on smoothness: the strongest alpha of GRID at which its SIP and
+    its position error both stay at or below own + max(0, reference - own) / 2, `own`
+    being its unsmoothed error.
+
+The reference itself has no gain to spend and gets the strongest alpha that costs it
+nothing (usually none). The errors grow with alpha, so the grid is walked upwards and
+stops at the first alpha over the limit. The validation clips are the training run's
+(`shards.split_train_val`, same seed), run as whole sequences.
+
+Writes alpha into each model's best.pt `model_args` (evaluate and export read it there)
+and every alpha tried, with its validation figures, into best.pt's `pose_smoothing_rule`
+and `<run>/smoothing.json`. Running it again recomputes the same choice.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from train.body.skeleton import load_body
+from train.metrics import per_frame_pose_errors
+from train.model import ModelConfig, UIPModel
+from train.rotations import quat_wxyz_to_rotmat
+from train.shards import TRAIN_KEYS, Clip, load_split, split_train_val
+
+REPO = Path(__file__).resolve().parents[1]
+GRID = tuple(round(0.01 * i, 2) for i in range(91))  # 0 .. 0.9
+SHARE = 0.5  # of the accuracy gain over the reference that smoothing may spend
+FIGURES = ("sip_err_deg", "pos_err_cm", "jitter_km_s3")
+LIMITED = ("sip_err_deg", "pos_err_cm")
+
+
+@torch.no_grad()
+def figures(ck: dict, alpha: float, clips: list[Clip], body) -> dict[str, float]:
+    """Frame-weighted SIP error, position error and jitter of a checkpoint with the output
+    low-pass set to alpha, each clip run as one causal sequence."""
+    model = UIPModel(ModelConfig(**{**ck["model_args"], "pose_smoothing": alpha})).eval()
+    model.load_state_dict(ck["model"])
+    sums, counts = dict.fromkeys(FIGURES, 0.0), dict.fromkeys(FIGURES, 0)
+    for clip in clips:
+        out, _ = model(torch.as_tensor(clip.data["model_input"], dtype=torch.float32)[None])
+        gt = quat_wxyz_to_rotmat(clip.data["pose_local_wxyz"].astype(np.float64))
+        err = per_frame_pose_errors(out["rot_local"][0].double().numpy(), gt, body)
+        for k in FIGURES:
+            sums[k] += float(err[k].sum())
+            counts[k] += len(err[k])
+    return {k: sums[k] / max(counts[k], 1) for k in FIGURES}
+
+
+def choose(tried: dict[float, dict], reference: dict[str, float]) -> float:
+    """The strongest alpha of `tried` (ascending, from 0) within the rule's limits."""
+    own = tried[0.0]
+    limit = {k: own[k] + SHARE * max(0.0, reference[k] - own[k]) for k in LIMITED}
+    best = 0.0
+    for alpha, f in sorted(tried.items()):
+        if any(f[k] > limit[k] for k in LIMITED):
+            break
+        best = alpha
+    return best
+
+
+def select(run_root: Path, kinds: list[str], reference: str, clips: list[Clip]) -> dict[str, float]:
+    """Runs the rule for each kind's best.pt under run_root; returns kind -> alpha."""
+    body = load_body()
+    cks = {k: torch.load(run_root / k / "best.pt", map_location="cpu", weights_only=False) for k in kinds}
+    if reference not in cks:
+        cks[reference] = torch.load(run_root / reference / "best.pt", map_location="cpu", weights_only=False)
+    ref = figures(cks[reference], 0.0, clips, body)
+    chosen = {}
+    for kind in kinds:
+        ck, tried = cks[kind], {0.0: ref if kind == reference else figures(cks[kind], 0.0, clips, body)}
+        limit_hit = False
+        for alpha in GRID[1:]:
+            tried[alpha] = figures(ck, alpha, clips, body)
+            if choose(tried, ref) != alpha:
+                limit_hit = True
+                break
+        alpha = choose(tried, ref)
+        chosen[kind] = alpha
+        rule = {"rule": f"strongest alpha in {GRID[0]}..{GRID[-1]} (step 0.01) whose validation SIP and position "
+                        f"errors stay within own + {SHARE} x max(0, {reference} - own)",
+                "reference": reference, "reference_unsmoothed": ref, "validation_clips": len(clips),
+                "validation_frames": int(sum(c.frames for c in clips)), "chosen": alpha,
+                "grid_end_reached": not limit_hit, "tried": {str(a): f for a, f in tried.items()}}
+        ck["model_args"]["pose_smoothing"] = alpha
+        ck["pose_smoothing_rule"] = rule
+        torch.save(ck, run_root / kind / "best.pt")
+        (run_root / kind / "smoothing.json").write_text(json.dumps(rule, indent=1))
+        f0, f = tried[0.0], tried[alpha]
+        print(f"[{kind}] output low-pass alpha {alpha}: validation SIP {f0['sip_err_deg']:.3f} -> {f['sip_err_deg']:.3f} deg, "
+              f"pos {f0['pos_err_cm']:.3f} -> {f['pos_err_cm']:.3f} cm, jitter {f0['jitter_km_s3']:.4f} -> "
+              f"{f['jitter_km_s3']:.4f} km/s3 ({reference}: {ref['sip_err_deg']:.3f}, {ref['pos_err_cm']:.3f}, "
+              f"{ref['jitter_km_s3']:.4f})", flush=True)
+    return chosen
+
+
+def validation_clips(data_dir: Path, val_fraction: float, seed: int) -> list[Clip]:
+    return split_train_val(load_split(data_dir, TRAIN_KEYS), val_fraction, seed)[1]
+
+
+def main(argv: list[str] | None = None) -> dict[str, float]:
+    ap = argparse.ArgumentParser(description="Choose each model's output low-pass on validation clips.")
+    ap.add_argument("--runs", type=Path, default=REPO / "train/runs/refine", help="run dir with <model>/best.pt")
+    ap.add_argument("--models", default="uip,no_gcn,imu_only")
+    ap.add_argument("--reference", default="imu_only")
+    a = ap.parse_args(sys.argv[1:] if argv is None else argv)
+    cfg = torch.load(a.runs / a.reference / "best.pt", map_location="cpu", weights_only=False)["config"]
+    torch.set_num_threads(cfg["threads"])
+    clips = validation_clips(REPO / cfg["data_dir"], cfg["val_fraction"], cfg["seed"])
+    return select(a.runs, a.models.split(","), a.reference, clips)
+
+
+if __name__ == "__main__":
+    main()
