@@ -138,7 +138,7 @@ def render(res: dict, onnx: dict | None, runs: Path, out_path: Path, stage1: Pat
            "    python -m train.train --config train/configs/full.py      # stage 1 (IMU only), then stage 2 (all three)"
            " and each model's output low-pass",
            "    python -m train.export --runs train/runs/refine --models uip --out public/models",
-           "    F=0,0.05,0.08,0.1,0.2,0.3,0.5     # output low-pass factors of the frontier table",
+           "    F=0,0.05,0.1,0.14,0.2,0.3,0.5     # output low-pass factors of the frontier table",
            "    python -m train.evaluate --runs train/runs/refine --models uip --robustness --frontier $F --json uip.json",
            "    python -m train.evaluate --runs train/runs/refine --models imu_only,no_gcn --robustness --frontier $F --json baselines.json",
            "    python -m train.evaluate --model public/models --models uip --json onnx.json            # the shipped file",

@@ -4,7 +4,7 @@
 
 Why: a causal low-pass on the output joint rotations (`model.CausalSmoother`, factor
 alpha per frame) cuts jitter far faster than it costs accuracy (pose.md: alpha 0.2 takes
-12 % off IMU only's jitter for 0.1 % of its SIP error), so how far to smooth is a choice
+11.5 % off IMU only's jitter for 0.12 % of its SIP error), so how far to smooth is a choice
 between accuracy and jitter, made once, here, by one rule for every kind:
 
     a model may spend at most half of its validation accuracy gain over the reference

@@ -70,6 +70,7 @@ class TrainConfig:
     fit_after_steps: int = 20  # steps timed before fitting the epochs into time_budget_min
     eval_interval: int = 0  # steps between validations; 0: once per epoch
     eval_windows: int = 128  # validation windows at most (deterministic)
+    best_by_val: bool = True  # best.pt: the lowest validation loss; False: the last validated step
     log_interval: int = 25  # steps between progress lines
     # --- model (train.model.ModelConfig) ---------------------------------------------------
     hidden: int = 256  # LSTM width (reference: 256)
@@ -257,7 +258,7 @@ def train_one(cfg: TrainConfig, kind: str, train_clips, val_clips, device) -> Pa
         over_budget = budget_s > 0 and elapsed > budget_s
         if step % eval_interval == 0 or step == total_steps or over_budget:
             val = validate(model, val_batches, cfg)
-            if val["loss"] < best:
+            if val["loss"] < best or not cfg.best_by_val:
                 best = val["loss"]
                 save(run_dir / "best.pt")
             save(run_dir / "ckpt.pt")

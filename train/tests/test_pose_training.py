@@ -87,9 +87,10 @@ def test_tiny_run_loss_falls_and_checkpoints(tiny_run):
 
 def test_resume_continues_from_the_checkpoint(tiny_run, capsys):
     _, _, run_dir, args = tiny_run
-    train.main([a for a in args if not a.startswith("--epochs")] + ["--epochs=2"])
+    train.main([a for a in args if not a.startswith("--epochs")] + ["--epochs=2", "--best_by_val=false"])
     assert "resuming from step 30" in capsys.readouterr().out
     assert torch.load(run_dir / "ckpt.pt", weights_only=False)["step"] == 60
+    assert torch.load(run_dir / "best.pt", weights_only=False)["step"] == 60  # the last validated step, whatever its loss
     with pytest.raises(SystemExit, match="trained with"):
         train.main(args + ["--hidden=16"])  # a different model in the same run dir is refused
 
