@@ -118,13 +118,18 @@ def distance_error_cm(clips: list[Clip]) -> dict[str, float]:
 
 
 # --- predictors --------------------------------------------------------------------------------
-def torch_predictor(run_dir: Path, pose_smoothing: float | None = None) -> Predictor:
-    """best.pt (else ckpt.pt) of run_dir; pose_smoothing overrides the output low-pass it was given."""
+def load_checkpoint(run_dir: Path) -> dict:
+    """best.pt of a run dir (ckpt.pt while it has none)."""
+    import torch
+    path = run_dir / "best.pt" if (run_dir / "best.pt").is_file() else run_dir / "ckpt.pt"
+    return torch.load(path, map_location="cpu", weights_only=False)
+
+
+def checkpoint_predictor(ck: dict, pose_smoothing: float | None = None) -> Predictor:
+    """A loaded checkpoint's model; pose_smoothing overrides the output low-pass it was given."""
     import torch
 
     from train.model import ModelConfig, UIPModel
-    path = run_dir / "best.pt" if (run_dir / "best.pt").is_file() else run_dir / "ckpt.pt"
-    ck = torch.load(path, map_location="cpu", weights_only=False)
     args = ck["model_args"] if pose_smoothing is None else {**ck["model_args"], "pose_smoothing": pose_smoothing}
     model = UIPModel(ModelConfig(**args)).eval()
     model.load_state_dict(ck["model"])
@@ -232,7 +237,8 @@ def main(argv: list[str] | None = None) -> dict:
                "convention": f"root and joints {list(IGNORED_JOINTS)} identity in prediction and ground truth; canonical body FK",
                "distance_error_cm": distance_error_cm(clips)}
     for kind in a.models.split(","):
-        predict = onnx_predictor(a.model / f"{kind}.onnx") if a.model else torch_predictor(a.runs / kind)
+        ck = None if a.model else load_checkpoint(a.runs / kind)
+        predict = onnx_predictor(a.model / f"{kind}.onnx") if a.model else checkpoint_predictor(ck)
         res = evaluate(predict, clips, body=body)
         res["pose_smoothing"] = predict.pose_smoothing  # the output low-pass these figures are with
         if robust:
@@ -242,7 +248,7 @@ def main(argv: list[str] | None = None) -> dict:
         if a.frontier and not a.model:
             res["frontier"] = {}
             for alpha in (float(v) for v in a.frontier.split(",")):
-                f = evaluate(torch_predictor(a.runs / kind, alpha), clips, body=body)
+                f = evaluate(checkpoint_predictor(ck, alpha), clips, body=body)
                 res["frontier"][str(alpha)] = {k: f[k] for k in PAIRED} | {"per_clip": f["per_clip"]}
         if a.model:  # what the sidecar says about the exported checkpoint, for the report
             side = json.loads((a.model / f"{kind}.json").read_text())

@@ -360,7 +360,7 @@ class UIPModel(nn.Module):
         self.pos_lstm = RecurrentNet(n_imu + (N_PAIRS if self.kind == ModelKind.NO_GCN else 0), 3 * N_LEAVES, cfg)
         self.gcn = DAGCN(cfg) if self.kind == ModelKind.UIP else None
         self.gate = AccelerationGate(cfg) if self.kind == ModelKind.UIP else None
-        self.smoother = (CausalSmoother(3 * N_LEAVES, cfg.corr_smoothing, cfg.corr_window)
+        self.corr_smoother = (CausalSmoother(3 * N_LEAVES, cfg.corr_smoothing, cfg.corr_window)
                          if self.kind == ModelKind.UIP and cfg.gcn_prior and cfg.corr_smoothing > 0 else None)
         self.pose_smoother = CausalSmoother(6 * N_REDUCED, cfg.pose_smoothing, cfg.pose_window) if cfg.pose_smoothing > 0 else None
         self.decoder_distances = self.kind == ModelKind.NO_GCN or (self.kind == ModelKind.UIP and cfg.decoder_distances)
@@ -375,7 +375,7 @@ class UIPModel(nn.Module):
         spec = {"pos_h": lstm, "pos_c": lstm, "dec_h": lstm, "dec_c": lstm}
         if self.gate is not None:
             spec["gate_hist"] = (batch, self.cfg.gate_window - 1, N_LEAVES)
-        if self.smoother is not None:
+        if self.corr_smoother is not None:
             spec["corr_hist"] = (batch, self.cfg.corr_window - 1, 3 * N_LEAVES)
         if self.pose_smoother is not None:
             spec["pose_hist"] = (batch, self.cfg.pose_window - 1, 6 * N_REDUCED)
@@ -406,8 +406,8 @@ class UIPModel(nn.Module):
         # Branch 2 (UIP only): DA-GCN -> P_s, fused by each leaf's own acceleration (Eq. 8).
         if self.gcn is not None:
             p_s = self.gcn(ori, e_pairs, *((p_t.detach(), dist) if self.cfg.gcn_prior else ()))  # (B, T, 5, 3)
-            if self.smoother is not None:
-                corr, new["corr_hist"] = self.smoother((p_s - p_t.detach()).reshape(b, t, -1), s["corr_hist"])
+            if self.corr_smoother is not None:
+                corr, new["corr_hist"] = self.corr_smoother((p_s - p_t.detach()).reshape(b, t, -1), s["corr_hist"])
                 p_s = p_t.detach() + corr.reshape(b, t, N_LEAVES, 3)
             w, new["gate_hist"] = self.gate(leaf_acc_magnitude(acc), s["gate_hist"])  # (B, T, 5)
             out.update(p_gcn=p_s, gate=w, p_fused=w[..., None] * p_t + (1.0 - w[..., None]) * p_s)

@@ -29,37 +29,24 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
 import torch
 
 from train.body.skeleton import load_body
-from train.metrics import per_frame_pose_errors
-from train.model import ModelConfig, UIPModel
-from train.rotations import quat_wxyz_to_rotmat
-from train.shards import TRAIN_KEYS, Clip, load_split, split_train_val
+from train.evaluate import PAIRED as FIGURES
+from train.evaluate import checkpoint_predictor, evaluate
+from train.shards import EVAL_KEYS, Clip, load_split, split_train_val
 
 REPO = Path(__file__).resolve().parents[1]
 GRID = tuple(round(0.01 * i, 2) for i in range(91))  # 0 .. 0.9
 SHARE = 0.5  # of the accuracy gain over the reference that smoothing may spend
-FIGURES = ("sip_err_deg", "pos_err_cm", "jitter_km_s3")
 LIMITED = ("sip_err_deg", "pos_err_cm")
 
 
-@torch.no_grad()
 def figures(ck: dict, alpha: float, clips: list[Clip], body) -> dict[str, float]:
-    """Frame-weighted SIP error, position error and jitter of a checkpoint with the output
-    low-pass set to alpha, each clip run as one causal sequence."""
-    model = UIPModel(ModelConfig(**{**ck["model_args"], "pose_smoothing": alpha})).eval()
-    model.load_state_dict(ck["model"])
-    sums, counts = dict.fromkeys(FIGURES, 0.0), dict.fromkeys(FIGURES, 0)
-    for clip in clips:
-        out, _ = model(torch.as_tensor(clip.data["model_input"], dtype=torch.float32)[None])
-        gt = quat_wxyz_to_rotmat(clip.data["pose_local_wxyz"].astype(np.float64))
-        err = per_frame_pose_errors(out["rot_local"][0].double().numpy(), gt, body)
-        for k in FIGURES:
-            sums[k] += float(err[k].sum())
-            counts[k] += len(err[k])
-    return {k: sums[k] / max(counts[k], 1) for k in FIGURES}
+    """SIP error, position error and jitter of a checkpoint with the output low-pass set to
+    alpha (train.evaluate, each clip one causal sequence)."""
+    res = evaluate(checkpoint_predictor(ck, alpha), clips, body=body)
+    return {k: res[k] for k in FIGURES}
 
 
 def choose(tried: dict[float, dict], reference: dict[str, float]) -> float:
@@ -77,18 +64,14 @@ def choose(tried: dict[float, dict], reference: dict[str, float]) -> float:
 def select(run_root: Path, kinds: list[str], reference: str, clips: list[Clip]) -> dict[str, float]:
     """Runs the rule for each kind's best.pt under run_root; returns kind -> alpha."""
     body = load_body()
-    cks = {k: torch.load(run_root / k / "best.pt", map_location="cpu", weights_only=False) for k in kinds}
-    if reference not in cks:
-        cks[reference] = torch.load(run_root / reference / "best.pt", map_location="cpu", weights_only=False)
+    cks = {k: torch.load(run_root / k / "best.pt", map_location="cpu", weights_only=False) for k in {*kinds, reference}}
     ref = figures(cks[reference], 0.0, clips, body)
     chosen = {}
     for kind in kinds:
         ck, tried = cks[kind], {0.0: ref if kind == reference else figures(cks[kind], 0.0, clips, body)}
-        limit_hit = False
         for alpha in GRID[1:]:
             tried[alpha] = figures(ck, alpha, clips, body)
             if choose(tried, ref) != alpha:
-                limit_hit = True
                 break
         alpha = choose(tried, ref)
         chosen[kind] = alpha
@@ -96,7 +79,7 @@ def select(run_root: Path, kinds: list[str], reference: str, clips: list[Clip]) 
                         f"errors stay within own + {SHARE} x max(0, {reference} - own)",
                 "reference": reference, "reference_unsmoothed": ref, "validation_clips": len(clips),
                 "validation_frames": int(sum(c.frames for c in clips)), "chosen": alpha,
-                "grid_end_reached": not limit_hit, "tried": {str(a): f for a, f in tried.items()}}
+                "grid_end_reached": alpha == GRID[-1], "tried": {str(a): f for a, f in tried.items()}}
         ck["model_args"]["pose_smoothing"] = alpha
         ck["pose_smoothing_rule"] = rule
         torch.save(ck, run_root / kind / "best.pt")
@@ -109,10 +92,6 @@ def select(run_root: Path, kinds: list[str], reference: str, clips: list[Clip]) 
     return chosen
 
 
-def validation_clips(data_dir: Path, val_fraction: float, seed: int) -> list[Clip]:
-    return split_train_val(load_split(data_dir, TRAIN_KEYS), val_fraction, seed)[1]
-
-
 def main(argv: list[str] | None = None) -> dict[str, float]:
     ap = argparse.ArgumentParser(description="Choose each model's output low-pass on validation clips.")
     ap.add_argument("--runs", type=Path, default=REPO / "train/runs/refine", help="run dir with <model>/best.pt")
@@ -121,7 +100,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     a = ap.parse_args(sys.argv[1:] if argv is None else argv)
     cfg = torch.load(a.runs / a.reference / "best.pt", map_location="cpu", weights_only=False)["config"]
     torch.set_num_threads(cfg["threads"])
-    clips = validation_clips(REPO / cfg["data_dir"], cfg["val_fraction"], cfg["seed"])
+    clips = split_train_val(load_split(REPO / cfg["data_dir"], EVAL_KEYS), cfg["val_fraction"], cfg["seed"])[1]
     return select(a.runs, a.models.split(","), a.reference, clips)
 
 

@@ -27,7 +27,7 @@ import torch
 
 from train.model import ModelConfig, ModelKind, UIPModel, effective_args, pose_losses, warm_start
 from train.smoothing import select as select_pose_smoothing
-from train.shards import (TRAIN_KEYS, HeadingAugment, WindowSampler, fixed_windows, load_split, split_train_val,
+from train.shards import (EVAL_KEYS, HeadingAugment, WindowSampler, fixed_windows, load_split, split_train_val,
                           to_batch)
 
 REPO = Path(__file__).resolve().parents[1]
@@ -291,7 +291,7 @@ def main(argv: list[str] | None = None) -> list[Path]:
     torch.set_num_threads(cfg.threads)
     np.random.seed(cfg.seed)
     data_dir = repo_path(cfg.data_dir)
-    clips = load_split(data_dir, TRAIN_KEYS)
+    clips = load_split(data_dir, EVAL_KEYS)  # the evaluation's keys too: the low-pass choice evaluates the validation clips
     train_clips, val_clips = split_train_val(clips, cfg.val_fraction, cfg.seed)
     print(f"{len(train_clips)} train / {len(val_clips)} validation clips from {data_dir} on {device}")
     t0 = time.time()
