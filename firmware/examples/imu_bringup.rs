@@ -38,7 +38,7 @@ async fn main(_spawner: Spawner) {
             return;
         }
     }
-    let g_per_lsb = AccelRange::G16.mps2_per_lsb() / AccelRange::STANDARD_GRAVITY_MPS2;
+    let g_per_lsb = AccelRange::G16.mps2_per_lsb() / uip_proto::STANDARD_GRAVITY_MPS2;
     let mut buf = [ImuReading::default(); 8];
     let (mut count, mut first_t, mut last) = (0u32, None, ImuReading::default());
     loop {

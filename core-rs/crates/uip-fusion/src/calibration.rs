@@ -3,10 +3,8 @@
 //! Three steps, each its own function:
 //! 1. [`estimate_imu_offsets`]: gyroscope bias and accelerometer offset from a still
 //!    period, which is rejected if the node was not still.
-//! 2. [`heading_alignment`]: the rotation about the vertical that turns the pelvis
-//!    node's forward direction at calibration into the model's forward direction.
-//! 3. [`tpose_mounts`]: each node's constant mount rotation, sensor to segment, from its
-//!    orientation in the T-pose and the segment's known T-pose orientation.
+//! 2. [`solve_tpose`]: each node's heading and constant mount rotation, sensor to
+//!    segment, from its orientation in the T-pose and its segment's nominal mount.
 //!
 //! # Frames (see also [`crate::frames`])
 //! - `S`: a node's sensor frame (its IMU axes).
@@ -17,28 +15,22 @@
 //!   defines it (e.g. an SMPL joint frame; `reference.md` lists which segment each node
 //!   follows).
 //!
-//! Rotations are named `quat_a_to_b`: `v_b = quat_a_to_b * v_a`. With
-//! `quat_earth_to_world = heading * earth_to_model_world()`, a node's segment orientation
-//! at any time is
-//! `quat_segment_to_world = quat_earth_to_world * quat_sensor_to_earth * inv(quat_sensor_to_segment)`,
-//! and the T-pose fixes `quat_sensor_to_segment` by requiring that this equal the known
-//! T-pose segment orientation ([`segment_to_world`] applies it).
-//!
-//! # Shared heading assumption
-//! One `quat_earth_to_world` for all nodes assumes their earth frames share a heading.
-//! A 6D filter's heading starts at the node's power-on yaw and then drifts, so this holds
-//! when the nodes start their filters aligned (e.g. side by side in the case) and
-//! degrades with heading drift. A node whose forward axis in its own sensor frame is
-//! known can instead get its own heading, `heading_alignment(its quat, its axis)`; the
-//! two unknowns of one T-pose per node (mount and heading) cannot both be found from that
-//! pose alone.
+//! Rotations are named `quat_a_to_b`: `v_b = quat_a_to_b * v_a`. A node's segment
+//! orientation at any time is
+//! `quat_segment_to_world = E2W * earth_heading * quat_sensor_to_earth * inv(quat_sensor_to_segment)`
+//! (`E2W` = [`earth_to_model_world`]); the T-pose fixes the node's `earth_heading` and
+//! `quat_sensor_to_segment` by requiring that this be the identity (every segment of
+//! the SMPL rest pose is aligned with the world). One T-pose cannot separate a node's
+//! heading from the yaw part of its mount: the nominal mount of the canonical body
+//! breaks the tie, and a strap-on error about the vertical shows up as a heading error
+//! of the same size.
 
 use core::fmt;
 
 use glam::{DQuat, DVec3};
 
-use crate::frames::{earth_to_model_world, MODEL_FORWARD};
-use crate::orientation::GRAVITY_MPS2;
+use crate::frames::earth_to_model_world;
+use uip_proto::STANDARD_GRAVITY_MPS2 as G;
 
 const DEG: f64 = core::f64::consts::PI / 180.0;
 
@@ -213,7 +205,7 @@ impl fmt::Display for StillPeriodError {
             Self::GravityImplausible { magnitude_mps2, max_error_mps2 } => write!(
                 f,
                 "mean specific force {magnitude_mps2:.3} m/s^2 is more than {max_error_mps2} m/s^2 \
-                 from g = {GRAVITY_MPS2}; are the data in m/s^2?"
+                 from g = {G}; are the data in m/s^2?"
             ),
         }
     }
@@ -300,7 +292,7 @@ pub fn estimate_imu_offsets(
     }
     let magnitude = acc_mean.length();
     // A zero mean has no direction to put the offset along, whatever the limit.
-    if magnitude == 0.0 || (magnitude - GRAVITY_MPS2).abs() > limits.max_gravity_error_mps2 {
+    if magnitude == 0.0 || (magnitude - G).abs() > limits.max_gravity_error_mps2 {
         return Err(StillPeriodError::GravityImplausible {
             magnitude_mps2: magnitude,
             max_error_mps2: limits.max_gravity_error_mps2,
@@ -308,165 +300,57 @@ pub fn estimate_imu_offsets(
     }
     Ok(ImuOffsets {
         gyr_bias_rad_s: gyr_mean,
-        acc_offset_mps2: (magnitude - GRAVITY_MPS2) * (acc_mean / magnitude),
+        acc_offset_mps2: (magnitude - G) * (acc_mean / magnitude),
     })
 }
 
-/// Why an alignment could not be computed.
-#[derive(Debug, Clone, PartialEq)]
-#[non_exhaustive]
-pub enum AlignmentError {
-    /// A quaternion is not finite or not of unit length (within 1e-6).
-    NotUnit {
-        /// What it was: `"sensor"`, `"segment"` or `"earth_to_world"`.
-        which: &'static str,
-        /// Index in its slice (0 for single values).
-        index: usize,
-    },
-    /// Sensor and segment lists differ in length.
-    CountMismatch {
-        /// Sensors given.
-        sensors: usize,
-        /// Segments given.
-        segments: usize,
-    },
-    /// The forward axis is zero or not finite.
-    BadAxis,
-    /// The forward axis points (almost) straight up or down at calibration, so it has
-    /// no heading. The node is probably mounted differently than assumed.
-    HeadingUndefined {
-        /// Elevation of the axis above the horizontal (deg).
-        elevation_deg: f64,
-        /// The largest elevation accepted (deg).
-        max_elevation_deg: f64,
-    },
+/// Largest angle (deg) between a segment and its T-pose orientation (after the node's
+/// own heading is solved) that the T-pose step accepts: strap-on misalignment is well
+/// below it, an arm hanging down or raised forward is far above.
+pub const MAX_TPOSE_ERROR_DEG: f64 = 35.0;
+
+/// One node's calibration from a T-pose.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TPoseSolution {
+    /// Rotation about earth z that aligns the node's earth frame with the shared one.
+    pub earth_heading: DQuat,
+    /// The node's mount, sensor to segment.
+    pub sensor_to_segment: DQuat,
 }
 
-impl fmt::Display for AlignmentError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Self::NotUnit { which, index } => {
-                write!(
-                    f,
-                    "{which} quaternion {index} is not a finite unit quaternion"
-                )
-            }
-            Self::CountMismatch { sensors, segments } => {
-                write!(
-                    f,
-                    "{sensors} sensor orientations but {segments} segment orientations"
-                )
-            }
-            Self::BadAxis => write!(f, "forward axis must be finite and non-zero"),
-            Self::HeadingUndefined {
-                elevation_deg,
-                max_elevation_deg,
-            } => write!(
-                f,
-                "forward axis is {elevation_deg:.1} deg from horizontal (limit \
-                 {max_elevation_deg:.1} deg): it has no usable heading"
-            ),
-        }
+/// The T-pose step for one node: in the T-pose every segment is aligned with the world
+/// (SMPL rest). The node's heading is the yaw that best explains its orientation
+/// `quat_sensor_to_earth` with the nominal mount of its segment; the exact mount then
+/// follows from that heading. Each node gets its own heading, so nodes whose 6D filters
+/// started with different yaws still share one world.
+///
+/// # Errors
+/// The angle (deg) between the segment and the T-pose when it exceeds
+/// [`MAX_TPOSE_ERROR_DEG`]: the wearer is not in a T-pose (or the node is worn far
+/// from its nominal mount).
+pub fn solve_tpose(quat_sensor_to_earth: DQuat, nominal_sensor_to_segment: DQuat) -> Result<TPoseSolution, f64> {
+    let e2w = earth_to_model_world();
+    // Wanted: E2W · H · q · inv(M) = I  =>  H = inv(E2W) · M · inv(q).
+    let target = e2w.conjugate() * nominal_sensor_to_segment * quat_sensor_to_earth.conjugate();
+    let earth_heading = yaw_about_z(target);
+    let implied = e2w * earth_heading * quat_sensor_to_earth * nominal_sensor_to_segment.conjugate();
+    let off_by_deg = implied.angle_between(DQuat::IDENTITY).to_degrees();
+    if off_by_deg > MAX_TPOSE_ERROR_DEG {
+        return Err(off_by_deg);
     }
+    let sensor_to_segment = (e2w * earth_heading * quat_sensor_to_earth).normalize();
+    Ok(TPoseSolution { earth_heading, sensor_to_segment })
 }
 
-impl std::error::Error for AlignmentError {}
-
-/// Steepest forward axis [`heading_alignment`] accepts (deg above or below horizontal).
-/// At 80 deg a 1 deg tilt error already moves the heading by about 6 deg.
-pub const MAX_FORWARD_ELEVATION_DEG: f64 = 80.0;
-
-fn check_unit(q: DQuat, which: &'static str, index: usize) -> Result<(), AlignmentError> {
-    if q.is_finite() && (q.length() - 1.0).abs() <= 1e-6 {
-        Ok(())
+/// Rotation about z closest to `q`: its yaw (swing-twist decomposition about z).
+#[must_use]
+pub fn yaw_about_z(q: DQuat) -> DQuat {
+    let twist = DQuat::from_xyzw(0.0, 0.0, q.z, q.w);
+    if twist.length_squared() < 1e-12 {
+        DQuat::IDENTITY
     } else {
-        Err(AlignmentError::NotUnit { which, index })
+        twist.normalize()
     }
-}
-
-/// Heading alignment: the rotation about the model's vertical (y) that maps the pelvis
-/// node's forward direction at calibration onto [`MODEL_FORWARD`] (+z).
-///
-/// `quat_pelvis_sensor_to_earth` is the pelvis node's 6D orientation during the T-pose;
-/// `pelvis_forward_in_sensor` is the sensor axis that points the way the wearer faces
-/// (fixed by how the node is worn, e.g. `-Z` for a node whose z axis points backwards
-/// out of the lower back). Its horizontal part, in world axes, defines the heading.
-///
-/// Returns `heading`; the full earth-to-world rotation is
-/// `heading * earth_to_model_world()` ([`earth_to_world`]).
-pub fn heading_alignment(
-    quat_pelvis_sensor_to_earth: DQuat,
-    pelvis_forward_in_sensor: DVec3,
-) -> Result<DQuat, AlignmentError> {
-    check_unit(quat_pelvis_sensor_to_earth, "sensor", 0)?;
-    if !(pelvis_forward_in_sensor.is_finite() && pelvis_forward_in_sensor.length() > 0.0) {
-        return Err(AlignmentError::BadAxis);
-    }
-    let forward_world = earth_to_model_world()
-        * (quat_pelvis_sensor_to_earth * pelvis_forward_in_sensor.normalize());
-    let horizontal = (forward_world.x * forward_world.x + forward_world.z * forward_world.z).sqrt();
-    let elevation_deg = forward_world.y.atan2(horizontal).to_degrees();
-    if elevation_deg.abs() > MAX_FORWARD_ELEVATION_DEG {
-        return Err(AlignmentError::HeadingUndefined {
-            elevation_deg,
-            max_elevation_deg: MAX_FORWARD_ELEVATION_DEG,
-        });
-    }
-    // Heading of a horizontal direction, measured from +z towards +x about +y; rotating
-    // by its negative brings the direction onto +z.
-    let heading_rad = forward_world.x.atan2(forward_world.z);
-    let forward_heading = MODEL_FORWARD.x.atan2(MODEL_FORWARD.z);
-    Ok(DQuat::from_rotation_y(forward_heading - heading_rad))
-}
-
-/// The full earth-to-world rotation from a heading alignment:
-/// `heading * earth_to_model_world()`.
-#[must_use]
-pub fn earth_to_world(heading: DQuat) -> DQuat {
-    heading * earth_to_model_world()
-}
-
-/// T-pose mount calibration: each node's constant rotation sensor to segment.
-///
-/// `quat_sensor_to_earth[i]` is node `i`'s 6D orientation during the T-pose and
-/// `quat_segment_to_world[i]` the T-pose orientation of the segment it is strapped to,
-/// given by the caller's body model; `quat_earth_to_world` is [`earth_to_world`] of
-/// the heading alignment (or `earth_to_model_world()` alone for no heading alignment).
-/// Returns `quat_sensor_to_segment[i] = inv(quat_segment_to_world[i]) *
-/// quat_earth_to_world * quat_sensor_to_earth[i]`.
-pub fn tpose_mounts(
-    quat_sensor_to_earth: &[DQuat],
-    quat_segment_to_world: &[DQuat],
-    quat_earth_to_world: DQuat,
-) -> Result<Vec<DQuat>, AlignmentError> {
-    if quat_sensor_to_earth.len() != quat_segment_to_world.len() {
-        return Err(AlignmentError::CountMismatch {
-            sensors: quat_sensor_to_earth.len(),
-            segments: quat_segment_to_world.len(),
-        });
-    }
-    check_unit(quat_earth_to_world, "earth_to_world", 0)?;
-    quat_sensor_to_earth
-        .iter()
-        .zip(quat_segment_to_world)
-        .enumerate()
-        .map(|(i, (&sensor, &segment))| {
-            check_unit(sensor, "sensor", i)?;
-            check_unit(segment, "segment", i)?;
-            Ok((segment.conjugate() * quat_earth_to_world * sensor).normalize())
-        })
-        .collect()
-}
-
-/// A node's segment orientation in the model world from its live 6D orientation:
-/// `quat_earth_to_world * quat_sensor_to_earth * inv(quat_sensor_to_segment)`.
-#[must_use]
-pub fn segment_to_world(
-    quat_sensor_to_earth: DQuat,
-    quat_sensor_to_segment: DQuat,
-    quat_earth_to_world: DQuat,
-) -> DQuat {
-    (quat_earth_to_world * quat_sensor_to_earth * quat_sensor_to_segment.conjugate()).normalize()
 }
 
 #[cfg(test)]
@@ -516,7 +400,7 @@ mod tests {
             "{off:?}"
         );
         let corrected = off.correct_acc_mps2(acc_true).length();
-        assert!((corrected - GRAVITY_MPS2).abs() < 0.02, "{corrected}");
+        assert!((corrected - G).abs() < 0.02, "{corrected}");
         assert!(off.correct_gyr_rad_s(bias).length() < 0.1 * DEG);
     }
 
@@ -603,105 +487,31 @@ mod tests {
     }
 
     #[test]
-    fn tpose_calibration_recovers_mounts_and_heading() {
-        let mut rng = StdRng::seed_from_u64(11);
-        let nodes = 6;
-        // Ground truth: segment T-pose orientations, mounts, and a common earth heading.
-        let segments_tpose: Vec<DQuat> = (0..nodes)
-            .map(|i| {
-                if i == 5 {
-                    DQuat::IDENTITY
-                } else {
-                    random_quat(&mut rng)
-                }
-            })
-            .collect();
-        let mounts: Vec<DQuat> = (0..nodes).map(|_| random_quat(&mut rng)).collect();
-        let true_heading = DQuat::from_rotation_y(1.234);
-        let true_earth_to_world = earth_to_world(true_heading);
-        // What the filters report: q_E_S = inv(earth_to_world) * q_W_B * q_B_S.
-        let sensors_tpose: Vec<DQuat> = segments_tpose
-            .iter()
-            .zip(&mounts)
-            .map(|(b, m)| true_earth_to_world.conjugate() * *b * *m)
-            .collect();
-
-        // The pelvis (node 5) segment faces +z in the T-pose; its forward axis in the
-        // sensor frame follows from the mount.
-        let pelvis_forward_in_sensor = mounts[5].conjugate() * DVec3::Z;
-        let heading = heading_alignment(sensors_tpose[5], pelvis_forward_in_sensor).unwrap();
-        assert!(angle(heading, true_heading) < 1e-12);
-
-        let e2w = earth_to_world(heading);
-        let found = tpose_mounts(&sensors_tpose, &segments_tpose, e2w).unwrap();
-        for (f, m) in found.iter().zip(&mounts) {
-            assert!(angle(*f, *m) < 1e-12);
-        }
-
-        // Later the body moves: segment orientations come back from the sensors.
-        for i in 0..nodes {
-            let pose = random_quat(&mut rng);
-            let sensor_now = true_earth_to_world.conjugate() * pose * mounts[i];
-            assert!(angle(segment_to_world(sensor_now, found[i], e2w), pose) < 1e-12);
+    fn tpose_solution_recovers_heading_and_mount() {
+        let mut rng = StdRng::seed_from_u64(7);
+        let e2w = earth_to_model_world();
+        for _ in 0..50 {
+            let heading = DQuat::from_rotation_z(rng.random_range(-3.1..3.1));
+            let nominal = random_quat(&mut rng);
+            // Strapped on 10 deg off the nominal mount, about a random axis.
+            let axis = random_quat(&mut rng) * DVec3::X;
+            let mount = nominal * DQuat::from_axis_angle(axis, 10.0 * DEG);
+            // In the T-pose the segment is the world: E2W · H · q · inv(M) = I.
+            let q = ((e2w * heading).conjugate() * mount).normalize();
+            let s = solve_tpose(q, nominal).unwrap();
+            let segment = e2w * s.earth_heading * q * s.sensor_to_segment.conjugate();
+            assert!(angle(segment, DQuat::IDENTITY) < 1e-6, "the solved mount explains the T-pose");
+            assert!(angle(s.earth_heading, heading) < 10.5 * DEG, "heading within the misalignment");
         }
     }
 
     #[test]
-    fn heading_alignment_checks_its_input() {
-        // Forward axis vertical: the pelvis node's z axis points up in a level pose.
-        let level = DQuat::IDENTITY;
-        let err = heading_alignment(level, DVec3::Z).unwrap_err();
-        assert!(
-            matches!(err, AlignmentError::HeadingUndefined { .. }),
-            "{err}"
-        );
-        assert_eq!(
-            heading_alignment(level, DVec3::ZERO),
-            Err(AlignmentError::BadAxis)
-        );
-        assert_eq!(
-            heading_alignment(DQuat::from_xyzw(0.0, 0.0, 0.0, 2.0), DVec3::X),
-            Err(AlignmentError::NotUnit {
-                which: "sensor",
-                index: 0
-            })
-        );
-        // Level node, sensor x forward: earth x is world x, so the heading must turn
-        // +x onto +z, which is -90 deg about y.
-        let h = heading_alignment(level, DVec3::X).unwrap();
-        assert!(
-            (h * DVec3::X - MODEL_FORWARD).length() < 1e-12,
-            "{}",
-            h * DVec3::X
-        );
-        assert!(h.angle_between(DQuat::from_rotation_y(-90.0 * DEG)) < 1e-12);
-    }
-
-    #[test]
-    fn tpose_mounts_checks_its_input() {
-        let q = DQuat::IDENTITY;
-        assert_eq!(
-            tpose_mounts(&[q, q], &[q], earth_to_model_world()),
-            Err(AlignmentError::CountMismatch {
-                sensors: 2,
-                segments: 1
-            })
-        );
-        let nan = DQuat::from_xyzw(f64::NAN, 0.0, 0.0, 1.0);
-        assert_eq!(
-            tpose_mounts(&[q, q], &[q, nan], earth_to_model_world()),
-            Err(AlignmentError::NotUnit {
-                which: "segment",
-                index: 1
-            })
-        );
-        assert_eq!(
-            tpose_mounts(&[q], &[q], DQuat::from_xyzw(0.0, 0.0, 0.0, 0.5)),
-            Err(AlignmentError::NotUnit {
-                which: "earth_to_world",
-                index: 0
-            })
-        );
-        assert_eq!(tpose_mounts(&[], &[], earth_to_model_world()), Ok(vec![]));
+    fn an_arm_hanging_down_is_not_a_tpose() {
+        let e2w = earth_to_model_world();
+        let nominal = DQuat::IDENTITY;
+        let down = DQuat::from_rotation_x(90.0 * DEG);
+        let q = (e2w.conjugate() * down).normalize();
+        let off = solve_tpose(q, nominal).unwrap_err();
+        assert!((off - 90.0).abs() < 1e-6, "{off}");
     }
 }

@@ -8,6 +8,7 @@
 pub mod bench;
 pub mod calibration;
 pub mod frames;
+pub mod layout;
 pub mod orientation;
 pub mod pipeline;
 pub mod pair_ekf;

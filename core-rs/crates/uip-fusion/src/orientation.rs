@@ -50,14 +50,12 @@ use core::fmt;
 use glam::{DQuat, DVec3};
 use vqf_rs::{Params, Quaternion, VQF};
 
-/// Gravity removed from earth-frame accelerations (m/s^2): standard gravity
-/// (9.80665) rounded to 9.81, the value used throughout this project.
-///
-/// VQF itself never needs g (it only uses the direction of the specific force). Local
-/// gravity differs from this by up to about 0.3 % (latitude, altitude), which would show
-/// as a constant vertical free acceleration; the still-period accelerometer offset of
-/// `calibration` removes exactly that component.
-pub const GRAVITY_MPS2: f64 = 9.81;
+// Gravity removed from earth-frame accelerations is `uip_proto::STANDARD_GRAVITY_MPS2`.
+// VQF itself never needs g (it only uses the direction of the specific force). Local
+// gravity differs by up to about 0.3 % (latitude, altitude), which would show as a
+// constant vertical free acceleration; the still-period accelerometer offset of
+// `calibration` removes exactly that component.
+use uip_proto::STANDARD_GRAVITY_MPS2;
 
 /// Longest sample period accepted (s).
 ///
@@ -332,13 +330,13 @@ impl OrientationFilter {
     }
 
     /// A sensor-frame specific force rotated into the earth frame with gravity
-    /// ([`GRAVITY_MPS2`], along earth +z) removed: the node's free acceleration (m/s^2).
+    /// ([`STANDARD_GRAVITY_MPS2`], along earth +z) removed: the node's free acceleration (m/s^2).
     ///
     /// Pass the same sample last given to [`Self::update`] to get the current free
     /// acceleration.
     #[must_use]
     pub fn free_acc_earth_mps2(&self, acc_mps2: DVec3) -> DVec3 {
-        self.quat_sensor_to_earth() * acc_mps2 - DVec3::new(0.0, 0.0, GRAVITY_MPS2)
+        self.quat_sensor_to_earth() * acc_mps2 - DVec3::new(0.0, 0.0, STANDARD_GRAVITY_MPS2)
     }
 }
 
@@ -481,7 +479,7 @@ mod tests {
     fn still_and_level_converges_to_identity_inclination_and_rests() {
         let mut f = OrientationFilter::new(0.01);
         for _ in 0..300 {
-            f.update(DVec3::ZERO, DVec3::new(0.0, 0.0, 9.81));
+            f.update(DVec3::ZERO, DVec3::new(0.0, 0.0, STANDARD_GRAVITY_MPS2));
         }
         let up = f.quat_sensor_to_earth() * DVec3::Z;
         assert!(up.angle_between(DVec3::Z) < 1e-9);
@@ -489,14 +487,14 @@ mod tests {
             f.is_resting(),
             "3 s still must count as rest (restMinT 1.5 s)"
         );
-        assert!(f.free_acc_earth_mps2(DVec3::new(0.0, 0.0, 9.81)).length() < 1e-9);
+        assert!(f.free_acc_earth_mps2(DVec3::new(0.0, 0.0, STANDARD_GRAVITY_MPS2)).length() < 1e-9);
     }
 
     #[test]
     fn tilted_sensor_maps_gravity_to_earth_up() {
         // Sensor pitched 30 deg about its y axis: gravity reaction seen in the sensor.
         let q_true = DQuat::from_rotation_y(30.0 * DEG);
-        let acc = q_true.inverse() * DVec3::new(0.0, 0.0, 9.81);
+        let acc = q_true.inverse() * DVec3::new(0.0, 0.0, STANDARD_GRAVITY_MPS2);
         let mut f = OrientationFilter::new(0.01);
         for _ in 0..2000 {
             f.update(DVec3::ZERO, acc);
@@ -512,7 +510,7 @@ mod tests {
         let bias = DVec3::new(0.5, -0.3, 0.2) * DEG;
         let mut f = OrientationFilter::new(0.01);
         for _ in 0..6000 {
-            f.update(bias, DVec3::new(0.0, 0.0, 9.81));
+            f.update(bias, DVec3::new(0.0, 0.0, STANDARD_GRAVITY_MPS2));
         }
         assert!(f.is_resting());
         let err = (f.gyro_bias_rad_s() - bias).length();
@@ -525,7 +523,7 @@ mod tests {
         let mut f = OrientationFilter::new(0.001);
         let rate = DVec3::new(0.0, 0.0, 90.0 * DEG);
         for _ in 0..1000 {
-            f.update(rate, DVec3::new(0.0, 0.0, 9.81));
+            f.update(rate, DVec3::new(0.0, 0.0, STANDARD_GRAVITY_MPS2));
         }
         let expected = DQuat::from_rotation_z(90.0 * DEG);
         let err = angle(f.quat_sensor_to_earth(), expected);
@@ -540,7 +538,7 @@ mod tests {
         plain.update([0.0; 3], [0.0, 0.0, -9.81], None);
         let p = plain.quat_6d();
         let plain_q = DQuat::from_xyzw(p.1, p.2, p.3, p.0);
-        let plain_up = plain_q * DVec3::new(0.0, 0.0, -9.81);
+        let plain_up = plain_q * DVec3::new(0.0, 0.0, -STANDARD_GRAVITY_MPS2);
         assert!(
             plain_up.angle_between(DVec3::Z) > 45.0 * DEG,
             "vqf-rs fixed upstream?"
@@ -549,7 +547,7 @@ mod tests {
         let mut f = OrientationFilter::new(0.01);
         let reference = DQuat::from_xyzw(1.0, 0.0, 0.0, 0.0);
         for i in 0..500 {
-            f.update(DVec3::ZERO, DVec3::new(0.0, 0.0, -9.81));
+            f.update(DVec3::ZERO, DVec3::new(0.0, 0.0, -STANDARD_GRAVITY_MPS2));
             let err = angle(f.quat_sensor_to_earth(), reference);
             assert!(
                 err < 1e-4 * DEG,
@@ -562,10 +560,10 @@ mod tests {
     #[test]
     fn non_finite_samples_are_skipped_or_rejected() {
         let mut f = OrientationFilter::new(0.01);
-        f.update(DVec3::ZERO, DVec3::new(0.0, 0.0, 9.81));
+        f.update(DVec3::ZERO, DVec3::new(0.0, 0.0, STANDARD_GRAVITY_MPS2));
         let q = f.quat_sensor_to_earth();
-        f.update(DVec3::new(f64::NAN, 0.0, 0.0), DVec3::new(0.0, 0.0, 9.81));
-        f.update(DVec3::ZERO, DVec3::new(0.0, f64::INFINITY, 9.81));
+        f.update(DVec3::new(f64::NAN, 0.0, 0.0), DVec3::new(0.0, 0.0, STANDARD_GRAVITY_MPS2));
+        f.update(DVec3::ZERO, DVec3::new(0.0, f64::INFINITY, STANDARD_GRAVITY_MPS2));
         assert_eq!(f.skipped_samples(), 2);
         assert_eq!(f.quat_sensor_to_earth(), q);
         assert_eq!(
@@ -576,7 +574,7 @@ mod tests {
             })
         );
         assert_eq!(
-            f.try_update(DVec3::ZERO, DVec3::new(0.0, 0.0, 9.81)),
+            f.try_update(DVec3::ZERO, DVec3::new(0.0, 0.0, STANDARD_GRAVITY_MPS2)),
             Ok(())
         );
         assert!(f.quat_sensor_to_earth().is_finite());

@@ -61,6 +61,7 @@ pub use bank::{NodeMotion, PairFilterBank};
 pub use matrix::Mat;
 pub use replay::{ReplayPairEkf, REPLAY_WINDOW_S};
 
+use uip_proto::STANDARD_GRAVITY_MPS2;
 use glam::{DQuat, DVec3};
 use matrix::Vector;
 
@@ -78,8 +79,6 @@ fn state_vec(x: DVec3, v: DVec3, b: DVec3) -> StateVec {
 /// Longest prediction step accepted, s. Longer gaps (a stalled link) break the
 /// constant-acceleration step; re-initialise the filter instead.
 pub const MAX_PREDICT_DT_S: f64 = 0.5;
-/// Standard gravity, m/s².
-pub const STANDARD_GRAVITY_MPS2: f64 = 9.80665;
 /// Range noise with line of sight, m (paper Eq. 11, σ0).
 pub const LOS_RANGE_STD_M: f64 = 0.051;
 /// Range noise when the body occludes ≥ 20 % of the path, m (paper Eq. 11, σ1).

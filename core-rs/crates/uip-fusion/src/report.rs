@@ -9,10 +9,13 @@ fn finite(v: f64) -> serde_json::Value {
     if v.is_finite() { json!(v) } else { serde_json::Value::Null }
 }
 
-/// `{nodes: [{name, packets, lost, duplicates, reordered, uwb_packets, uwb_lost, imu_bridged, imu_rate_hz,
+/// `{nodes: [{name, packets, lost, duplicates, reordered, uwb_packets, uwb_lost, imu_bridged, imu_before_rate, imu_rate_hz,
 /// battery_percent, battery_mv, temperature_c, firmware, flags, last_seen_ms, reboots,
 /// resting, gyr_rad_s, acc_mps2}], pairs: [{a, b, distance_m, raw_distance_m, quality,
-/// age_ms, ranges, accepted, implausible, outliers}], decode_errors: {code: count}}`.
+/// age_ms, ranges, accepted, implausible, outliers, rejected}], decode_errors: {code: count},
+/// dropped: {uwb_stale_reports, uwb_conflicts, uwb_bad_entries, uwb_rejected_exchanges,
+/// uwb_resyncs, pair_predict_refused}}`: every input the pipeline could not use is in a
+/// count here.
 pub fn stats_json(s: &PipelineStats) -> String {
     let nodes: Vec<_> = s
         .nodes
@@ -27,6 +30,7 @@ pub fn stats_json(s: &PipelineStats) -> String {
                 "uwb_packets": n.uwb_packets,
                 "uwb_lost": n.uwb_lost,
                 "imu_bridged": n.imu_bridged,
+                "imu_before_rate": n.imu_before_rate,
                 "imu_rate_hz": n.imu_rate_hz.map(finite),
                 "battery_percent": n.status.map(|st| st.battery_percent).filter(|&p| p != 255),
                 "battery_mv": n.status.map(|st| st.battery_mv),
@@ -56,10 +60,20 @@ pub fn stats_json(s: &PipelineStats) -> String {
                 "accepted": p.counters.accepted,
                 "implausible": p.counters.implausible,
                 "outliers": p.counters.outliers,
+                "rejected": p.counters.rejected,
             })
         })
         .collect();
     let errors: serde_json::Map<String, serde_json::Value> =
         s.decode_errors.iter().map(|(c, n)| ((*c).to_string(), json!(n))).collect();
-    json!({"nodes": nodes, "pairs": pairs, "decode_errors": errors}).to_string()
+    let r = s.dropped.ranging;
+    let dropped = json!({
+        "uwb_stale_reports": r.stale_reports,
+        "uwb_conflicts": r.conflicts,
+        "uwb_bad_entries": r.bad_entries,
+        "uwb_rejected_exchanges": r.rejected_exchanges,
+        "uwb_resyncs": r.resyncs,
+        "pair_predict_refused": s.dropped.predict_refused,
+    });
+    json!({"nodes": nodes, "pairs": pairs, "decode_errors": errors, "dropped": dropped}).to_string()
 }

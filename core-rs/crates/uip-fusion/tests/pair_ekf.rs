@@ -18,7 +18,8 @@ use glam::{DQuat, DVec3};
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, Normal};
-use uip_fusion::pair_ekf::{LinkCondition, PairEkf, PairEkfConfig, UpdateOutcome, STANDARD_GRAVITY_MPS2};
+use uip_fusion::pair_ekf::{LinkCondition, PairEkf, PairEkfConfig, UpdateOutcome};
+use uip_proto::STANDARD_GRAVITY_MPS2;
 use uip_fusion::uwb::PlausibleRanges;
 use uip_proto::{Pair, SensorId};
 

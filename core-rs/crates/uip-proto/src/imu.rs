@@ -8,6 +8,11 @@ pub const MAX_IMU_SAMPLES: usize = 32;
 const SAMPLE_LEN: usize = 14;
 const BATCH_HEADER_LEN: usize = 8;
 
+/// Standard gravity, m/s^2: converts g to m/s^2 here, and is the one value of g in the
+/// whole project (fusion, pair filters, simulator). Local gravity differs by up to
+/// about 0.3 %; the still calibration step removes that offset.
+pub const STANDARD_GRAVITY_MPS2: f64 = 9.806_65;
+
 /// Accelerometer full scale of the LSM6DS. The wire code is the discriminant.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -24,9 +29,6 @@ pub enum AccelRange {
 }
 
 impl AccelRange {
-    /// Standard gravity used to convert g to m/s^2.
-    pub const STANDARD_GRAVITY_MPS2: f64 = 9.806_65;
-
     /// Sensitivity in m/s^2 per LSB, from the LSM6DSO/LSM6DSL datasheets (0.061, 0.122,
     /// 0.244, 0.488 mg/LSB): the chip's own scale, not full scale / 32768.
     #[must_use]
@@ -37,7 +39,7 @@ impl AccelRange {
             AccelRange::G8 => 0.244,
             AccelRange::G16 => 0.488,
         };
-        mg * 1e-3 * Self::STANDARD_GRAVITY_MPS2
+        mg * 1e-3 * STANDARD_GRAVITY_MPS2
     }
 
     /// Full scale in g.

@@ -25,7 +25,7 @@ pub mod raw_stream;
 pub mod view;
 
 pub use error::{DecodeError, EncodeError};
-pub use imu::{AccelRange, GyroRange, ImuBatch, ImuSample, MAX_IMU_SAMPLES};
+pub use imu::{AccelRange, GyroRange, ImuBatch, ImuSample, MAX_IMU_SAMPLES, STANDARD_GRAVITY_MPS2};
 pub use packet::{
     crc16, decode, encode, Body, Gateway, GatewayIter, Header, Packet, PacketIter, PacketKind,
     CRC_LEN, HEADER_LEN, MAGIC, MAX_GATEWAY_PACKETS, MAX_PACKET_LEN, VERSION,

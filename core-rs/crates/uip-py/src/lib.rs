@@ -10,6 +10,13 @@ use pyo3::prelude::*;
 
 /// Decodes one notification (concatenated packets) into a list of dicts, the same
 /// shape as the protocol test vectors. Raises ValueError on the first malformed packet.
+/// Every flat layout (`frame`, `model_input`, `pose`, with `sensors`, `pairs`,
+/// `joints`) as a dict: the core's one definition, the same JSON the browser reads.
+#[pyfunction]
+fn layout(py: Python<'_>) -> PyResult<Py<PyAny>> {
+    Ok(py.import("json")?.call_method1("loads", (uip_fusion::layout::layout_json(),))?.unbind())
+}
+
 #[pyfunction]
 fn decode_packets(py: Python<'_>, data: &[u8]) -> PyResult<Py<PyAny>> {
     let (packets, err) = uip_proto::view::decode_all(data);
@@ -122,32 +129,32 @@ impl Pipeline {
         self.frames.len()
     }
 
-    /// Frames emitted so far as arrays: time_s (N,), model_input (N, 87) float32,
-    /// ori_world_wxyz (N, 6, 4), acc_world_mps2 (N, 6, 3), distance_m / distance_var_m2 /
-    /// distance_age_s / raw_distance_m (N, 15), node_stale (N, 6) bool. Clears them.
+    /// Frames emitted so far, one array per field of `uip_fusion::layout::FRAME_FIELDS`
+    /// (the names and shapes of `layout()["frame"]`): float64 `(N, *shape)`, except
+    /// `model_input` float32 (the model's dtype) and `node_stale` bool. Clears them.
     fn take_frames<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
-        use numpy::ndarray::{Array1, Array3};
+        use numpy::ndarray::{ArrayD, Axis, IxDyn};
+        use uip_fusion::layout::{frame_values, FRAME_FIELDS, FRAME_STRIDE};
         let frames = std::mem::take(&mut self.frames);
         let n = frames.len();
         let fallback = self.inner.normaliser_fallback_m();
-        let err = |e: numpy::ndarray::ShapeError| PyValueError::new_err(e.to_string());
+        let flat: Vec<f64> = frames.iter().flat_map(|f| frame_values(f, fallback)).collect();
+        let all = Array2::from_shape_vec((n, FRAME_STRIDE), flat).map_err(|e| PyValueError::new_err(e.to_string()))?;
         let d = pyo3::types::PyDict::new(py);
-        d.set_item("time_s", Array1::from_iter(frames.iter().map(|f| f.time_s)).into_pyarray(py))?;
-        let inputs: Vec<f32> = frames.iter().flat_map(|f| f.model_input(fallback)).collect();
-        d.set_item("model_input", Array2::from_shape_vec((n, uip_fusion::features::MODEL_INPUT_LEN), inputs).map_err(err)?.into_pyarray(py))?;
-        let quats: Vec<f64> = frames.iter().flat_map(|f| f.ori_world.iter().flat_map(|q| [q.w, q.x, q.y, q.z]).collect::<Vec<_>>()).collect();
-        d.set_item("ori_world_wxyz", Array3::from_shape_vec((n, 6, 4), quats).map_err(err)?.into_pyarray(py))?;
-        let acc: Vec<f64> = frames.iter().flat_map(|f| f.acc_world.iter().flat_map(|a| a.to_array()).collect::<Vec<_>>()).collect();
-        d.set_item("acc_world_mps2", Array3::from_shape_vec((n, 6, 3), acc).map_err(err)?.into_pyarray(py))?;
-        let per_pair = |g: &dyn Fn(&uip_fusion::pipeline::Frame) -> [f64; 15]| {
-            Array2::from_shape_vec((n, 15), frames.iter().flat_map(g).collect::<Vec<f64>>())
-        };
-        d.set_item("distance_m", per_pair(&|f| f.distance_m).map_err(err)?.into_pyarray(py))?;
-        d.set_item("distance_var_m2", per_pair(&|f| f.distance_var_m2).map_err(err)?.into_pyarray(py))?;
-        d.set_item("distance_age_s", per_pair(&|f| f.distance_age_s).map_err(err)?.into_pyarray(py))?;
-        d.set_item("raw_distance_m", per_pair(&|f| f.raw_distance_m).map_err(err)?.into_pyarray(py))?;
-        let stale: Vec<bool> = frames.iter().flat_map(|f| f.node_stale).collect();
-        d.set_item("node_stale", Array2::from_shape_vec((n, 6), stale).map_err(err)?.into_pyarray(py))?;
+        let mut at = 0;
+        for f in FRAME_FIELDS {
+            let mut shape = vec![n];
+            shape.extend_from_slice(f.shape);
+            let cols = all.slice_axis(Axis(1), (at..at + f.len).into());
+            let values = ArrayD::from_shape_vec(IxDyn(&shape), cols.iter().copied().collect())
+                .map_err(|e| PyValueError::new_err(e.to_string()))?;
+            match f.name {
+                "model_input" => d.set_item(f.name, values.mapv(|v| v as f32).into_pyarray(py))?,
+                "node_stale" => d.set_item(f.name, values.mapv(|v| v != 0.0).into_pyarray(py))?,
+                _ => d.set_item(f.name, values.into_pyarray(py))?,
+            }
+            at += f.len;
+        }
         Ok(d)
     }
 
@@ -407,6 +414,7 @@ fn uip_core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add("PROTOCOL_VERSION", uip_proto::VERSION)?;
     m.add("MODEL_INPUT_LEN", uip_fusion::features::MODEL_INPUT_LEN)?;
+    m.add_function(wrap_pyfunction!(layout, m)?)?;
     m.add_function(wrap_pyfunction!(decode_packets, m)?)?;
     m.add_function(wrap_pyfunction!(encode_packets, m)?)?;
     m.add_function(wrap_pyfunction!(encode_raw_stream, m)?)?;

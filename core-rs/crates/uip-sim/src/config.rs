@@ -7,7 +7,7 @@ use crate::SimError;
 
 const DEG: f64 = core::f64::consts::PI / 180.0;
 /// Standard gravity used to convert datasheet `g` figures to m/s^2.
-const G0: f64 = AccelRange::STANDARD_GRAVITY_MPS2;
+const G0: f64 = uip_proto::STANDARD_GRAVITY_MPS2;
 
 /// How the nodes report UWB ranging.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -49,14 +49,14 @@ pub fn decode_packets(bytes: &[u8]) -> Result<JsValue, JsValue> {
     serde::Serialize::serialize(&packets, &ser).map_err(|e| js_error("internal", &e.to_string()))
 }
 
-/// Layout of one frame in [`Pipeline::take_frames`], as JSON: `{"stride": N, "<field>":
-/// [offset, len], ...}`. The worker reads offsets from here, never hard-codes them.
-#[wasm_bindgen(js_name = frameLayout)]
-pub fn frame_layout() -> String {
-    frame::layout_json()
+/// Every flat layout as JSON (`uip_fusion::layout::layout_json`): `frame` (one frame
+/// of [`Pipeline::take_frames`]), `model_input` and `pose`, each `{stride, fields:
+/// [{name, offset, len, shape, unit, doc}]}`, plus `sensors`, `pairs` and `joints`. The
+/// TypeScript layout module is generated from it at build time.
+#[wasm_bindgen(js_name = layoutJson)]
+pub fn layout_json() -> String {
+    uip_fusion::layout::layout_json()
 }
-
-mod frame;
 
 /// The host fusion pipeline for the browser worker.
 #[wasm_bindgen]
@@ -130,24 +130,26 @@ impl Pipeline {
     pub fn poll(&mut self, host_time_ms: f64) -> usize {
         self.inner.poll(host_time_ms / 1000.0);
         self.collect();
-        self.out.len() / frame::STRIDE
+        self.out.len() / uip_fusion::layout::FRAME_STRIDE
     }
 
     fn collect(&mut self) {
         let fallback = self.inner.normaliser_fallback_m();
         for f in self.inner.take_frames() {
-            frame::write(&f, fallback, &mut self.out);
+            // f32 for the worker: time loses sub-ms precision over hours, which only
+            // ordering and plots see; the pipeline keeps its clock in f64.
+            self.out.extend(uip_fusion::layout::frame_values(&f, fallback).map(|v| v as f32));
         }
     }
 
-    /// The frames emitted so far, concatenated (`frameLayout().stride` floats each);
+    /// The frames emitted so far, concatenated (`layoutJson().frame.stride` floats each);
     /// clears them.
     #[wasm_bindgen(js_name = takeFrames)]
     pub fn take_frames(&mut self) -> Vec<f32> {
         std::mem::take(&mut self.out)
     }
 
-    /// Node and pair health as JSON (see `stats_json` in `frame.rs` for the shape).
+    /// Node and pair health as JSON (shape: `uip_fusion::report::stats_json`).
     #[wasm_bindgen(js_name = statsJson)]
     pub fn stats_json(&self, host_time_ms: f64) -> String {
         uip_fusion::report::stats_json(&self.inner.stats(host_time_ms / 1000.0))

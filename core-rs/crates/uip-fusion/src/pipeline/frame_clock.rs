@@ -1,0 +1,116 @@
+//! The frame clock: when a model-rate frame is due, and what it holds (every node
+//! interpolated to the frame time, the pair filters advanced to it).
+
+use glam::{DQuat, DVec3};
+use uip_proto::{PAIR_COUNT, SENSOR_COUNT};
+
+use super::Pipeline;
+use crate::features::{self, MODEL_INPUT_LEN};
+
+/// One output frame at the model rate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    /// Host time of the frame, s.
+    pub time_s: f64,
+    /// Segment orientation per sensor, model world (y up).
+    pub ori_world: [DQuat; SENSOR_COUNT],
+    /// Free acceleration per sensor, model world, m/s^2.
+    pub acc_world: [DVec3; SENSOR_COUNT],
+    /// Filtered distance per pair, m (NaN until the pair's filter has started).
+    pub distance_m: [f64; PAIR_COUNT],
+    /// Variance of the filtered distance, m^2.
+    pub distance_var_m2: [f64; PAIR_COUNT],
+    /// Time since the pair's last accepted range, s (infinite if none yet).
+    pub distance_age_s: [f64; PAIR_COUNT],
+    /// Latest calibrated raw range per pair, m (NaN if none).
+    pub raw_distance_m: [f64; PAIR_COUNT],
+    /// Node had no fresh data for this frame (held at its last state, or absent).
+    pub node_stale: [bool; SENSOR_COUNT],
+}
+
+impl Frame {
+    /// The model's input for this frame (see [`crate::features`]).
+    #[must_use]
+    pub fn model_input(&self, fallback_normaliser_m: f64) -> [f32; MODEL_INPUT_LEN] {
+        let ori = self.ori_world.map(glam::DMat3::from_quat);
+        let dist = core::array::from_fn(|k| {
+            let d = self.distance_m[k];
+            if d.is_finite() { d } else { self.raw_distance_m[k] }
+        });
+        features::model_input(&ori, &self.acc_world, &dist, fallback_normaliser_m)
+    }
+}
+
+impl Pipeline {
+    /// Nodes that currently hold frames back: heard within the timeout.
+    fn active(&self, now_s: f64) -> [bool; SENSOR_COUNT] {
+        core::array::from_fn(|i| {
+            self.nodes[i].last_heard_host_s.is_some_and(|t| now_s - t <= self.config.node_timeout_s)
+                && !self.nodes[i].history.is_empty()
+        })
+    }
+
+    /// Emits every frame due by host time `now_s`; returns how many are ready.
+    pub fn poll(&mut self, now_s: f64) -> usize {
+        if !now_s.is_finite() {
+            return self.ready.len();
+        }
+        let now_s = now_s.max(self.latest_host_s);
+        let dt = 1.0 / self.config.model_rate_hz;
+        if self.next_frame_s.is_none() {
+            // Start the frame clock at the first moment every node seen so far has data.
+            let starts: Vec<f64> = self.nodes.iter().filter_map(|n| n.first_sample_host_s).collect();
+            if let Some(start) = starts.iter().cloned().reduce(f64::max) {
+                self.next_frame_s = Some(start);
+            } else {
+                return self.ready.len();
+            }
+        }
+        loop {
+            let Some(t) = self.next_frame_s else { break };
+            let active = self.active(now_s);
+            let all_fresh = (0..SENSOR_COUNT).all(|i| !active[i] || self.nodes[i].newest_host_s().is_some_and(|n| n >= t));
+            let any_data = self.nodes.iter().any(|n| !n.history.is_empty());
+            if !any_data || !(all_fresh || now_s >= t + self.config.max_wait_s) || t > now_s + dt {
+                break;
+            }
+            if !(0..SENSOR_COUNT).any(|i| active[i]) && now_s >= t + self.config.node_timeout_s {
+                // Everyone vanished: stop the clock rather than emit frames of nothing;
+                // restart when data flows again.
+                self.next_frame_s = None;
+                for n in &mut self.nodes {
+                    n.first_sample_host_s = None;
+                }
+                break;
+            }
+            let frame = self.make_frame(t);
+            self.ready.push_back(frame);
+            self.next_frame_s = Some(t + dt);
+        }
+        self.ready.len()
+    }
+
+    fn make_frame(&mut self, t: f64) -> Frame {
+        let mut ori_world = [DQuat::IDENTITY; SENSOR_COUNT];
+        let mut acc_world = [DVec3::ZERO; SENSOR_COUNT];
+        let mut node_stale = [true; SENSOR_COUNT];
+        for (i, n) in self.nodes.iter().enumerate() {
+            if let Some((q, a)) = n.at(t) {
+                ori_world[i] = q;
+                acc_world[i] = a;
+                node_stale[i] = !n.newest_host_s().is_some_and(|newest| newest >= t);
+            }
+        }
+        let pairs = self.advance_pairs(t, &ori_world, &acc_world, &node_stale);
+        Frame {
+            time_s: t,
+            ori_world,
+            acc_world,
+            distance_m: pairs.distance_m,
+            distance_var_m2: pairs.distance_var_m2,
+            distance_age_s: pairs.distance_age_s,
+            raw_distance_m: pairs.raw_distance_m,
+            node_stale,
+        }
+    }
+}

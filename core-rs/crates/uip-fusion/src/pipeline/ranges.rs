@@ -1,0 +1,219 @@
+//! The UWB side: ranging reports to timed ranges (broadcast DS-TWR, range calibration,
+//! plausibility gating), and the per-pair EKFs they update at each frame.
+
+use glam::{DQuat, DVec3};
+use uip_proto::{Pair, SensorId, UwbDistances, UwbTimestamps, PAIR_COUNT, SENSOR_COUNT};
+
+use super::Pipeline;
+use crate::pair_ekf::{PairEkf, ReplayPairEkf, MAX_PREDICT_DT_S};
+use crate::timing::SeqEvent;
+use crate::uwb::ranging::RawRange;
+
+/// Why a range was not used.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct RangeCounters {
+    /// Ranges accepted into a pair filter.
+    pub accepted: u64,
+    /// Ranges outside the pair's plausible interval.
+    pub implausible: u64,
+    /// Ranges the EKF's innovation gate refused.
+    pub outliers: u64,
+    /// Ranges the filter could not take at all (a non-finite value, a filter that
+    /// failed to start): counted, never silently dropped.
+    pub rejected: u64,
+}
+
+#[derive(Debug)]
+pub(super) struct PairState {
+    pub(super) ekf: Option<ReplayPairEkf>,
+    pub(super) last_range_host_s: Option<f64>,
+    pub(super) raw_distance_m: f64,
+    pub(super) quality: u8,
+    pub(super) counters: RangeCounters,
+    pub(super) ranges: u64,
+}
+
+/// A range waiting for the frame clock to reach its time.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct PendingRange {
+    /// When the range was measured, host time line, s ([`RoundClock`]).
+    host_s: f64,
+    pair: Pair,
+    distance_m: f64,
+    quality: u8,
+}
+
+/// Host time of each recent ranging round, from the nodes' IMU samples.
+///
+/// A node's frame of round `r` carries the IMU samples read just before its slot and
+/// then its ranging report for `r`, so when the report arrives the node's newest sample
+/// marks its slot in `r` on the pipeline's time line to within a sample period. The
+/// mean over the nodes that reported is the round's time, to a few ms: what a range
+/// labelled with round `r` is stamped with, instead of its arrival 40–90 ms later.
+#[derive(Debug, Clone, Default)]
+pub(super) struct RoundClock {
+    /// (round, sum of slot times, count), indexed by `round % ROUND_SLOTS`.
+    slots: [(u16, f64, u32); ROUND_SLOTS],
+}
+
+/// Rounds remembered by [`RoundClock`] (0.64 s at 25 Hz: ranges are solved within 3).
+const ROUND_SLOTS: usize = 16;
+
+impl RoundClock {
+    fn observe(&mut self, round: u16, host_s: f64) {
+        let slot = &mut self.slots[round as usize % ROUND_SLOTS];
+        if slot.0 != round || slot.2 == 0 {
+            *slot = (round, 0.0, 0);
+        }
+        slot.1 += host_s;
+        slot.2 += 1;
+    }
+
+    fn time_of(&self, round: u16) -> Option<f64> {
+        let (r, sum, n) = self.slots[round as usize % ROUND_SLOTS];
+        (r == round && n > 0).then(|| sum / f64::from(n))
+    }
+}
+
+/// The pair filters' output at one frame time, per pair.
+pub(super) struct PairOutputs {
+    pub(super) distance_m: [f64; PAIR_COUNT],
+    pub(super) distance_var_m2: [f64; PAIR_COUNT],
+    pub(super) distance_age_s: [f64; PAIR_COUNT],
+    pub(super) raw_distance_m: [f64; PAIR_COUNT],
+}
+
+impl Pipeline {
+    pub(super) fn push_uwb_timestamps(&mut self, id: SensorId, seq: u16, report: &UwbTimestamps, host_s: f64) {
+        let node = &mut self.nodes[id.index()];
+        if node.uwb_seq.observe(seq) == SeqEvent::Duplicate {
+            return;
+        }
+        node.last_heard_host_s = Some(host_s);
+        let t = node.newest_host_s().unwrap_or(host_s);
+        if node.newest_host_s().is_some() {
+            self.rounds.observe(report.round, t);
+        }
+        match self.ranging.push(id, report) {
+            Ok(ranges) => {
+                for r in ranges {
+                    let at = self.rounds.time_of(r.round).unwrap_or(t);
+                    self.queue_range(r, at);
+                }
+            }
+            // Counted by the ranging itself (stale reports, conflicts), shown in the stats.
+            Err(_) => {}
+        }
+    }
+
+    pub(super) fn push_uwb_distances(&mut self, id: SensorId, seq: u16, report: &UwbDistances, host_s: f64) {
+        let node = &mut self.nodes[id.index()];
+        if node.uwb_seq.observe(seq) == SeqEvent::Duplicate {
+            return;
+        }
+        node.last_heard_host_s = Some(host_s);
+        let t = node.newest_host_s().unwrap_or(host_s);
+        // The report rides in the node's frame of the round after the one it is about.
+        if node.newest_host_s().is_some() {
+            self.rounds.observe(report.round.wrapping_add(1), t);
+        }
+        let at = self.rounds.time_of(report.round).unwrap_or(t);
+        for e in report.entries() {
+            if let Some(pair) = Pair::new(id, e.peer) {
+                let r = RawRange { pair, distance_m: e.distance_mm as f64 * 1e-3, quality: e.quality, round: report.round };
+                self.queue_range(r, at);
+            }
+        }
+    }
+
+    fn queue_range(&mut self, r: RawRange, host_s: f64) {
+        let distance_m = self.config.range_calibration.apply(r.distance_m);
+        let p = &mut self.pairs[r.pair.index()];
+        p.ranges += 1;
+        if self.plausible.check(r.pair, distance_m).is_err() {
+            p.counters.implausible += 1;
+            return;
+        }
+        p.raw_distance_m = distance_m;
+        p.quality = r.quality.0;
+        self.pending_ranges.push(PendingRange { host_s, pair: r.pair, distance_m, quality: r.quality.0 });
+    }
+
+    /// Advances every pair filter to frame time `t` (predict with the nodes' state,
+    /// then the ranges measured up to `t` in time order) and reads their distances.
+    pub(super) fn advance_pairs(
+        &mut self,
+        t: f64,
+        ori_world: &[DQuat; SENSOR_COUNT],
+        acc_world: &[DVec3; SENSOR_COUNT],
+        node_stale: &[bool; SENSOR_COUNT],
+    ) -> PairOutputs {
+        self.pending_ranges.sort_by(|a, b| a.host_s.total_cmp(&b.host_s));
+        let due = self.pending_ranges.partition_point(|r| r.host_s <= t);
+        let due_ranges: Vec<PendingRange> = self.pending_ranges.drain(..due).collect();
+        for pair in Pair::all() {
+            let (i, j) = (pair.a().index(), pair.b().index());
+            let state = &mut self.pairs[pair.index()];
+            let Some(ekf) = state.ekf.as_mut() else { continue };
+            if node_stale[i] && node_stale[j] {
+                continue;
+            }
+            if t - ekf.time_s() > MAX_PREDICT_DT_S {
+                // Both nodes were gone too long to predict through: start over.
+                state.ekf = None;
+                continue;
+            }
+            // A non-finite input is refused by the filter with its state kept; counted.
+            if ekf.predict_to(t, acc_world[i], acc_world[j]).is_err() {
+                self.predict_refused += 1;
+            }
+            if ekf.set_orientations(ori_world[i], ori_world[j]).is_err() {
+                self.predict_refused += 1;
+            }
+        }
+        for r in due_ranges {
+            let state = &mut self.pairs[r.pair.index()];
+            let nlos = r.quality != 0 && r.quality < self.config.nlos_quality_threshold;
+            let sigma = if nlos { self.config.range_sigma_nlos_m } else { self.config.range_sigma_los_m };
+            match state.ekf.as_mut() {
+                None => {
+                    let (a, b) = (r.pair.a().index(), r.pair.b().index());
+                    let dir = (self.tpose_mounts_m[b] - self.tpose_mounts_m[a]).normalize_or(DVec3::X);
+                    match PairEkf::new(dir * r.distance_m.max(0.05), self.config.ekf) {
+                        Ok(f) => {
+                            state.ekf = Some(ReplayPairEkf::new(f, t));
+                            state.counters.accepted += 1;
+                            state.last_range_host_s = Some(r.host_s);
+                        }
+                        Err(_) => state.counters.rejected += 1,
+                    }
+                }
+                Some(ekf) => match ekf.update_range(r.host_s, r.distance_m, sigma * sigma) {
+                    Ok(o) if o.is_fused() => {
+                        state.counters.accepted += 1;
+                        state.last_range_host_s = Some(r.host_s);
+                    }
+                    Ok(_) => state.counters.outliers += 1,
+                    Err(_) => state.counters.rejected += 1,
+                },
+            }
+        }
+        let mut out = PairOutputs {
+            distance_m: [f64::NAN; PAIR_COUNT],
+            distance_var_m2: [f64::INFINITY; PAIR_COUNT],
+            distance_age_s: [f64::INFINITY; PAIR_COUNT],
+            raw_distance_m: [f64::NAN; PAIR_COUNT],
+        };
+        for (k, state) in self.pairs.iter().enumerate() {
+            if let Some(ekf) = &state.ekf {
+                out.distance_m[k] = ekf.filter().distance_m();
+                out.distance_var_m2[k] = ekf.filter().distance_variance_m2();
+            }
+            if let Some(last) = state.last_range_host_s {
+                out.distance_age_s[k] = (t - last).max(0.0);
+            }
+            out.raw_distance_m[k] = state.raw_distance_m;
+        }
+        out
+    }
+}
