@@ -252,7 +252,7 @@ def main(argv: list[str] | None = None) -> dict:
                 res["frontier"][str(alpha)] = {k: f[k] for k in PAIRED} | {"per_clip": f["per_clip"]}
         if a.model:  # what the sidecar says about the exported checkpoint, for the report
             side = json.loads((a.model / f"{kind}.json").read_text())
-            res["train"] = {**side.get("train", {}), "git": side.get("git"), "params": side.get("params")}
+            res["train"] = {**side.get("train", {}), "export_git": side.get("git"), "params": side.get("params")}
         results["models"][kind] = res
         print(f"{kind:9s} SIP {res['sip_err_deg']:6.2f} deg  angle {res['angle_err_deg']:6.2f} deg  pos {res['pos_err_cm']:6.2f} cm  "
               f"jitter {res['jitter_km_s3']:6.3f} km/s3  trans 2 m {res['trans_err_2m_m']} m  5 m {res['trans_err_5m_m']} m", flush=True)

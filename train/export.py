@@ -1,10 +1,16 @@
 """Exports trained pose models as streaming ONNX steps with a JSON sidecar.
 
-    python -m train.export [--runs train/runs/full] [--models uip,imu_only,no_gcn] [--out DIR]
+    python -m train.export [--runs train/runs/full] [--models uip,imu_only,no_gcn] [--out DIR] [--allow-dirty]
 
 Writes `<out>/<model>.onnx` and `<out>/<model>.json` (default out: `<runs>/onnx/`; ship
 with `--out public/models` only when a real trained model is meant to ship). After
 export, onnxruntime is checked against PyTorch on a clip of the train split.
+
+Provenance: the sidecar's `git` is the commit the export ran from, so a shipped file can
+be traced to the code that made it. A tree with uncommitted changes (tracked files, or
+untracked files git does not ignore) is refused with the list of them; `--allow-dirty`
+exports anyway, for experiments, and records the commit as `<sha>-dirty`. The training
+commit of the checkpoint is kept as `train.git`.
 
 ONNX step, batch 1, opset 18, any number of frames T per call: inputs `model_input`
 (1, T, 87) float32 (NaN allowed in the distance slots: no measurement) and the state
@@ -25,6 +31,7 @@ import argparse
 import contextlib
 import io
 import json
+import subprocess
 import sys
 import warnings
 from pathlib import Path
@@ -129,6 +136,45 @@ def parity(model: UIPModel, onnx_path: Path, x: np.ndarray, chunks: tuple[int, .
     return max(worst, max(float(np.abs(a - b).max()) for a, b in zip(s_o, ref[len(OUTPUTS):])))
 
 
+class DirtyTreeError(SystemExit):
+    """The export would not be traceable to a commit (the message says why and what to do)."""
+
+
+def git_status(repo: Path) -> tuple[str, list[str]]:
+    """(HEAD commit, paths with uncommitted changes) of the checkout at `repo`; raises
+    DirtyTreeError when it is not a git checkout."""
+    def git(*args: str) -> str:
+        return subprocess.run(["git", *args], cwd=repo, capture_output=True, text=True, check=True).stdout
+    try:
+        sha = git("rev-parse", "HEAD").strip()
+        status = git("status", "--porcelain", "--untracked-files=all")
+    except (OSError, subprocess.CalledProcessError) as e:
+        detail = getattr(e, "stderr", "") or str(e)
+        raise DirtyTreeError(f"train.export: cannot read the git commit of {repo} ({detail.strip()}); "
+                             "the sidecar records it. Export from a git checkout, or pass --allow-dirty") from e
+    dirty = [line[3:] for line in status.splitlines() if line.strip()]  # "XY path" (a rename: "old -> new")
+    return sha, dirty
+
+
+def provenance(repo: Path, allow_dirty: bool = False) -> str:
+    """The commit to record in the sidecar: HEAD of a clean tree; `<HEAD>-dirty` (or
+    "unknown-dirty" outside git) when `allow_dirty`; otherwise a dirty tree is refused."""
+    try:
+        sha, dirty = git_status(repo)
+    except DirtyTreeError:
+        if allow_dirty:
+            return "unknown-dirty"
+        raise
+    if not dirty:
+        return sha
+    if allow_dirty:
+        return f"{sha}-dirty"
+    shown = "\n  ".join(dirty[:20]) + (f"\n  ... and {len(dirty) - 20} more" if len(dirty) > 20 else "")
+    raise DirtyTreeError(f"train.export: the git tree at {repo} has uncommitted changes, so the exported model "
+                         f"could not be traced to commit {sha[:12]}:\n  {shown}\n"
+                         "Commit or stash them, or pass --allow-dirty (the sidecar then records the commit as -dirty).")
+
+
 def main(argv: list[str] | None = None) -> list[Path]:
     ap = argparse.ArgumentParser(description="Export pose models to ONNX (streaming step).")
     ap.add_argument("--runs", type=Path, default=REPO / "train/runs/full", help="training run dir with <model>/best.pt")
@@ -136,7 +182,10 @@ def main(argv: list[str] | None = None) -> list[Path]:
     ap.add_argument("--out", type=Path, help="output dir (default <runs>/onnx; public/models to ship)")
     ap.add_argument("--check-shards", type=Path, default=REPO / "train/data/train", help="split with a clip for the parity check")
     ap.add_argument("--check-frames", type=int, default=300)
+    ap.add_argument("--allow-dirty", action="store_true",
+                    help="export from a tree with uncommitted changes (experiments; the sidecar's git gets -dirty)")
     a = ap.parse_args(sys.argv[1:] if argv is None else argv)
+    git = provenance(REPO, a.allow_dirty)  # before anything is written: the first export would dirty public/models
     out = a.out or a.runs / "onnx"
     paths = []
     for kind in a.models.split(","):
@@ -144,8 +193,8 @@ def main(argv: list[str] | None = None) -> list[Path]:
         ck = torch.load(run / "best.pt" if (run / "best.pt").is_file() else run / "ckpt.pt", map_location="cpu", weights_only=False)
         model = UIPModel(ModelConfig(**ck["model_args"]))
         model.load_state_dict(ck["model"])
-        extra = {"git": ck.get("git"), "train": {"step": ck["step"], "best_val_loss": ck["best_val_loss"],
-                                                  "data_dir": ck["config"]["data_dir"]},
+        extra = {"git": git, "train": {"git": ck.get("git"), "step": ck["step"], "best_val_loss": ck["best_val_loss"],
+                                       "data_dir": ck["config"]["data_dir"]},
                  "training_data": training_data_note(Path(ck["config"]["data_dir"]))}
         path = export_model(model, out, extra)
         paths.append(path)

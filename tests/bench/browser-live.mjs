@@ -71,7 +71,7 @@ if (process.argv.includes('--write')) {
   const start = '<!-- browser-live:start -->';
   const end = '<!-- browser-live:end -->';
   const body = `${start}
-Measured by \`node tests/bench/browser-live.mjs ${seconds} --write\` (part of \`npm run bench\`) on ${new Date().toISOString().slice(0, 10)}:
+Measured by \`node tests/bench/browser-live.mjs ${seconds} --write\` (after \`npx vite build\`):
 headless Chromium, ${result.renderer} WebGL, ${result.cpus} CPU cores, 1-minute load average ${result.load_avg_1m} at the end.
 Demo stream, six nodes at 100 Hz, ${seconds} s after the warm-up.
 
