@@ -40,18 +40,27 @@ fi
 
 # --- Python environment (.venv at the root) ------------------------------------------
 # The app needs none of it; the test suite and training do. `app` still creates the
-# venv with numpy so `uip-py` can be built, without PyTorch.
+# venv with numpy so `uip-py` can be built, without PyTorch. Versions are pinned by
+# train/constraints.txt (regenerate: bash scripts/lock-python.sh); a requirement it does
+# not list yet installs unpinned. The stamp holds a hash of the requirements and the
+# pins, so a change to either installs again.
 py_stamp=.venv/.uip-$level
 req=train/requirements-$level.txt
+constraints=train/constraints.txt
 if [ ! -x .venv/bin/python ]; then
   log "python3 -m venv .venv"
   python3 -m venv .venv
 fi
-if [ -f "$req" ] && { [ ! -f "$py_stamp" ] || [ "$req" -nt "$py_stamp" ]; }; then
-  log "pip install -r $req"
-  .venv/bin/pip install -q --upgrade pip
-  .venv/bin/pip install -q -r "$req"
-  touch "$py_stamp"
+if [ -f "$req" ]; then
+  pin=()
+  [ -f "$constraints" ] && pin=(-c "$constraints")
+  py_want=$(cat "$req" "${pin[@]:1}" | sha256sum | cut -d' ' -f1)  # requirements + pins
+  if [ "$(cat "$py_stamp" 2>/dev/null || true)" != "$py_want" ]; then
+    log "pip install -r $req ${pin[*]}"
+    .venv/bin/pip install -q --upgrade pip "${pin[@]}"
+    .venv/bin/pip install -q -r "$req" "${pin[@]}"
+    echo "$py_want" >"$py_stamp"
+  fi
 fi
 
 [ "$level" = test ] || exit 0
