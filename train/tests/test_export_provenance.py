@@ -29,7 +29,7 @@ def repo(tmp_path: Path) -> Path:
     (r / "model.py").write_text("WIDTH = 32\n")
     (r / ".gitignore").write_text("run/\n")
     git(r, "add", ".")
-    git(r, "commit", "-q", "-m", "first")
+    git(r, "-c", "commit.gpgsign=false", "commit", "-q", "-m", "first")
     return r
 
 
@@ -58,8 +58,8 @@ def test_outside_git_is_refused_unless_allowed(tmp_path):
 
 def test_main_refuses_before_writing_and_records_the_commit(repo, monkeypatch):
     """The CLI end to end on a tiny checkpoint: nothing is written from a dirty tree; with
-    --allow-dirty the sidecar says -dirty; from a clean tree it records HEAD, and the
-    checkpoint's own training commit stays in `train.git`."""
+    --allow-dirty the sidecar records HEAD as -dirty (a clean tree's HEAD as it is:
+    test_clean_tree_records_head), and the checkpoint's training commit stays in `train.git`."""
     model = tiny_model("imu_only")
     run = repo / "run"
     (run / "imu_only").mkdir(parents=True)
@@ -76,9 +76,5 @@ def test_main_refuses_before_writing_and_records_the_commit(repo, monkeypatch):
     assert not out.exists()
 
     export.main(args + ["--allow-dirty"])
-    assert json.loads((out / "imu_only.json").read_text())["git"] == f"{head}-dirty"
-
-    git(repo, "checkout", "--", "model.py")
-    export.main(args)
     side = json.loads((out / "imu_only.json").read_text())
-    assert side["git"] == head and side["train"]["git"] == "0123abc"
+    assert side["git"] == f"{head}-dirty" and side["train"]["git"] == "0123abc"
