@@ -63,18 +63,30 @@ class StreamingStep(nn.Module):
         return (quat, out["root_pos"], out["root_delta"], out["contact_prob"], *[new[n] for n in self.names])
 
 
+def core_layout() -> dict:
+    """The Rust core's flat layouts (`uip_fusion::layout`): the sidecar copies the model
+    input's from it and the app checks the model against it at load."""
+    import uip_core
+    layout = uip_core.layout()
+    fields = {f["name"]: f for f in layout["model_input"]["fields"]}
+    for name, s in (("acc_root_frame_mps2", ACC), ("ori_root_frame_rowmajor3x3", ORI), ("dist_over_head_pelvis", DIST)):
+        f = fields[name]
+        assert (f["offset"], f["len"]) == (s.start, s.stop - s.start), f"train.layout {name} disagrees with the core: {f}"
+    assert layout["model_input"]["stride"] == INPUT_DIM
+    return layout
+
+
 def sidecar(model: UIPModel, extra: dict) -> dict:
     spec = model.state_spec(1)
+    layout = core_layout()
     return {
         "format": "uip-pose-onnx/1",
         "model": model.kind.value,
         "fps": FPS,
         "opset": OPSET,
         "input": {"name": "model_input", "shape": [1, "frames", INPUT_DIM], "dtype": "float32",
-                  "layout": [{"name": "acc_root_frame_mps2", "offset": ACC.start, "len": ACC.stop - ACC.start},
-                             {"name": "ori_root_frame_rowmajor3x3", "offset": ORI.start, "len": ORI.stop - ORI.start},
-                             {"name": "dist_over_head_pelvis", "offset": DIST.start, "len": DIST.stop - DIST.start}],
-                  "source": "uip_fusion::features (core-rs/crates/uip-fusion/src/features.rs)",
+                  "layout": [{k: f[k] for k in ("name", "offset", "len")} for f in layout["model_input"]["fields"]],
+                  "source": "uip_fusion::layout (core-rs/crates/uip-fusion/src/layout.rs)",
                   "sensors": list(SENSORS), "pairs": [list(p) for p in PAIRS],
                   "missing": "NaN in a distance slot = no measurement for that pair"},
         "state": [{"name": n, "shape": list(s), "output": f"{n}_out", "init": "zeros"} for n, s in spec.items()],

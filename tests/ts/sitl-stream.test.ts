@@ -54,4 +54,25 @@ describe('SITL gateway stream through the wasm core', () => {
     }
     p.free();
   });
+
+  it("fuses it at the nodes' own 104 Hz, with no rate setting", () => {
+    const p = new Pipeline('');
+    let frames = 0;
+    notes.forEach((n, i) => {
+      const t = 50 + (i * 2000) / notes.length;
+      p.push(n, t);
+      frames += p.poll(t);
+      p.takeFrames();
+    });
+    const stats = JSON.parse(p.statsJson(2100));
+    for (const node of stats.nodes) {
+      // Learnt from the nodes' LSM6DSO time stamps (25 µs ticks on a ±20 ppm clock).
+      expect(node.imu_rate_hz, node.name).toBeGreaterThan(104 * 0.995);
+      expect(node.imu_rate_hz, node.name).toBeLessThan(104 * 1.005);
+      expect(node.imu_before_rate, node.name).toBe(0);
+    }
+    // 60 Hz frames over the ~1.9 s after start-up.
+    expect(frames).toBeGreaterThan(90);
+    p.free();
+  });
 });

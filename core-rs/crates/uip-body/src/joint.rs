@@ -1,5 +1,7 @@
 //! The 24 SMPL joints and the six sensors, as enums rather than raw indices.
 
+use uip_proto::SensorId;
+
 /// One of the 24 joints of the SMPL kinematic tree, in SMPL order.
 ///
 /// `Joint as usize` is the SMPL index (the layout of every `[_; 24]` array in this
@@ -94,57 +96,17 @@ impl Joint {
     }
 }
 
-/// One of the six body-worn nodes, in the project's sensor order
-/// `[left_wrist, right_wrist, left_knee, right_knee, head, pelvis]` (root last, as in
-/// the reference code).
-#[allow(missing_docs)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-#[repr(u8)]
-pub enum Sensor {
-    LeftWrist = 0,
-    RightWrist,
-    LeftKnee,
-    RightKnee,
-    Head,
-    Pelvis,
-}
-
-/// Number of body-worn sensors.
-pub const SENSOR_COUNT: usize = 6;
-
-const SENSOR_NAMES: [&str; SENSOR_COUNT] =
-    ["left_wrist", "right_wrist", "left_knee", "right_knee", "head", "pelvis"];
-
-impl Sensor {
-    /// All sensors in sensor order.
-    pub const ALL: [Sensor; SENSOR_COUNT] = [
-        Sensor::LeftWrist, Sensor::RightWrist, Sensor::LeftKnee, Sensor::RightKnee,
-        Sensor::Head, Sensor::Pelvis,
-    ];
-
-    /// Position in sensor order.
-    #[must_use]
-    pub const fn index(self) -> usize {
-        self as usize
-    }
-
-    /// Name as in body.json (`"left_knee"`).
-    #[must_use]
-    pub const fn name(self) -> &'static str {
-        SENSOR_NAMES[self as usize]
-    }
-
-    /// Segment whose orientation the node follows (reference.md: forearm = elbow
-    /// joint 18/19, shank = knee joint 4/5, head 15, pelvis 0).
-    #[must_use]
-    pub const fn segment(self) -> Joint {
-        match self {
-            Sensor::LeftWrist => Joint::LElbow,
-            Sensor::RightWrist => Joint::RElbow,
-            Sensor::LeftKnee => Joint::LKnee,
-            Sensor::RightKnee => Joint::RKnee,
-            Sensor::Head => Joint::Head,
-            Sensor::Pelvis => Joint::Pelvis,
-        }
+/// Segment whose orientation a node follows (reference.md: forearm = elbow joint
+/// 18/19, shank = knee joint 4/5, head 15, pelvis 0). The nodes themselves are
+/// `uip_proto::SensorId`, the one sensor type of the project.
+#[must_use]
+pub const fn segment(sensor: SensorId) -> Joint {
+    match sensor {
+        SensorId::LeftWrist => Joint::LElbow,
+        SensorId::RightWrist => Joint::RElbow,
+        SensorId::LeftKnee => Joint::LKnee,
+        SensorId::RightKnee => Joint::RKnee,
+        SensorId::Head => Joint::Head,
+        SensorId::Pelvis => Joint::Pelvis,
     }
 }

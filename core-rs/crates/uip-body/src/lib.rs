@@ -25,7 +25,8 @@ use std::sync::OnceLock;
 
 pub use error::BodyError;
 use glam::{DQuat, DVec3};
-pub use joint::{Joint, Sensor, JOINT_COUNT, SENSOR_COUNT};
+pub use joint::{segment, Joint, JOINT_COUNT};
+pub use uip_proto::{SensorId, SENSOR_COUNT};
 
 /// body.json as built by `python -m train.body.build_body`.
 pub const BODY_JSON: &str = include_str!("../data/body.json");
@@ -249,7 +250,7 @@ impl Body {
 
     /// Mount of `sensor`.
     #[must_use]
-    pub fn mount(&self, sensor: Sensor) -> SensorMount {
+    pub fn mount(&self, sensor: SensorId) -> SensorMount {
         self.mounts[sensor.index()]
     }
 
@@ -291,7 +292,7 @@ impl Body {
 
     /// World position and orientation of `sensor` on the posed body.
     #[must_use]
-    pub fn sensor_pose(&self, global: &GlobalPose, sensor: Sensor) -> SensorPose {
+    pub fn sensor_pose(&self, global: &GlobalPose, sensor: SensorId) -> SensorPose {
         let m = self.mounts[sensor.index()];
         SensorPose {
             position_m: global.point(m.joint, m.position_m),
@@ -302,7 +303,7 @@ impl Body {
     /// Poses of all six sensors, in sensor order.
     #[must_use]
     pub fn sensor_poses(&self, global: &GlobalPose) -> [SensorPose; SENSOR_COUNT] {
-        Sensor::ALL.map(|s| self.sensor_pose(global, s))
+        SensorId::ALL.map(|s| self.sensor_pose(global, s))
     }
 
     /// World position of each sole contact point (same order as [`Body::contacts`]).
@@ -339,7 +340,7 @@ impl Body {
 
     /// [`Body::occluded_fraction`] of the segment between two sensors' mount points.
     #[must_use]
-    pub fn occluded_fraction_between(&self, global: &GlobalPose, a: Sensor, b: Sensor, samples: usize) -> f64 {
+    pub fn occluded_fraction_between(&self, global: &GlobalPose, a: SensorId, b: SensorId, samples: usize) -> f64 {
         let pa = self.sensor_pose(global, a).position_m;
         let pb = self.sensor_pose(global, b).position_m;
         self.occluded_fraction(global, pa, pb, samples)

@@ -3,7 +3,7 @@
 use glam::{DQuat, DVec3};
 use serde::Deserialize;
 
-use crate::{Body, BodyError, Capsule, Contact, ContactKind, Joint, Sensor, SensorMount, Side, JOINT_COUNT};
+use crate::{segment, Body, BodyError, Capsule, Contact, ContactKind, Joint, SensorId, SensorMount, Side, JOINT_COUNT};
 
 #[derive(Deserialize)]
 struct File {
@@ -76,17 +76,17 @@ pub(crate) fn parse(text: &str) -> Result<Body, BodyError> {
     if f.joints.len() != JOINT_COUNT {
         return Err(BodyError::JointOrder { index: JOINT_COUNT, expected: "<end>", found: f.joints[JOINT_COUNT].name.clone() });
     }
-    if f.sensors.len() != Sensor::ALL.len() {
-        return Err(BodyError::SensorOrder { index: f.sensors.len().min(Sensor::ALL.len()), found: "<count>".into() });
+    if f.sensors.len() != SensorId::ALL.len() {
+        return Err(BodyError::SensorOrder { index: f.sensors.len().min(SensorId::ALL.len()), found: "<count>".into() });
     }
-    let mut mounts = Vec::with_capacity(Sensor::ALL.len());
-    for (i, (s, e)) in Sensor::ALL.into_iter().zip(&f.sensors).enumerate() {
+    let mut mounts = Vec::with_capacity(SensorId::ALL.len());
+    for (i, (s, e)) in SensorId::ALL.into_iter().zip(&f.sensors).enumerate() {
         if e.sensor != s.name() {
             return Err(BodyError::SensorOrder { index: i, found: e.sensor.clone() });
         }
         let j = joint(&e.joint)?;
-        if j != s.segment() {
-            return Err(BodyError::UnknownJoint(format!("{} (sensor {} must sit on {})", e.joint, s.name(), s.segment().name())));
+        if j != segment(s) {
+            return Err(BodyError::UnknownJoint(format!("{} (sensor {} must sit on {})", e.joint, s.name(), segment(s).name())));
         }
         let [x, y, z, w] = e.rotation_xyzw;
         let q = DQuat::from_xyzw(x, y, z, w);

@@ -1,7 +1,7 @@
 //! Tests of the canonical body: data sanity, FK, scaling, sensors and occlusion.
 
 use glam::{DQuat, DVec3, EulerRot};
-use uip_body::{Body, BodyError, Joint, Pose, Sensor, BODY_JSON};
+use uip_body::{segment, Body, BodyError, Joint, Pose, SensorId, BODY_JSON};
 
 const TOL: f64 = 1e-9;
 
@@ -105,7 +105,7 @@ fn scaling_scales_everything_linearly() {
     for (pa, pb) in s.rest_positions_m().iter().zip(b.rest_positions_m()) {
         assert!((*pa - pb * k).length() < 1e-9);
     }
-    for sensor in Sensor::ALL {
+    for sensor in SensorId::ALL {
         assert!((s.mount(sensor).position_m - b.mount(sensor).position_m * k).length() < TOL);
     }
     assert!(matches!(b.scaled_to_height(0.0), Err(BodyError::BadHeight(_))));
@@ -119,7 +119,7 @@ fn sensor_mounts_sit_on_the_skin_where_the_paper_puts_them() {
     let p = |s| b.sensor_pose(&g, s).position_m;
     let j = |j: Joint| g.position(j);
     // Wrists: on the forearm, within 5 cm of the wrist joint, on the back (+y, palm down).
-    for (s, e, w) in [(Sensor::LeftWrist, Joint::LElbow, Joint::LWrist), (Sensor::RightWrist, Joint::RElbow, Joint::RWrist)] {
+    for (s, e, w) in [(SensorId::LeftWrist, Joint::LElbow, Joint::LWrist), (SensorId::RightWrist, Joint::RElbow, Joint::RWrist)] {
         assert_eq!(b.mount(s).joint, e);
         assert!((p(s) - j(w)).length() < 0.05, "{s:?}");
         assert!(p(s).y > j(w).y);
@@ -127,15 +127,15 @@ fn sensor_mounts_sit_on_the_skin_where_the_paper_puts_them() {
         assert!((b.sensor_pose(&g, s).sensor_to_world * DVec3::Z).y > 0.7);
     }
     // Knees: in front of the shank, below the knee.
-    for (s, k) in [(Sensor::LeftKnee, Joint::LKnee), (Sensor::RightKnee, Joint::RKnee)] {
+    for (s, k) in [(SensorId::LeftKnee, Joint::LKnee), (SensorId::RightKnee, Joint::RKnee)] {
         assert!(p(s).y < j(k).y - 0.03 && p(s).y > j(k).y - 0.12, "{s:?}");
         assert!(p(s).z > j(k).z);
         assert!((b.sensor_pose(&g, s).sensor_to_world * DVec3::Z).z > 0.7);
     }
-    assert!(p(Sensor::Head).z < j(Joint::Head).z - 0.03, "head mount at the back");
-    assert!(p(Sensor::Pelvis).z < j(Joint::Pelvis).z - 0.05, "pelvis mount on the lower back");
+    assert!(p(SensorId::Head).z < j(Joint::Head).z - 0.03, "head mount at the back");
+    assert!(p(SensorId::Pelvis).z < j(Joint::Pelvis).z - 0.05, "pelvis mount on the lower back");
     // Left sensors on the left (+x).
-    assert!(p(Sensor::LeftWrist).x > 0.5 && p(Sensor::RightWrist).x < -0.5);
+    assert!(p(SensorId::LeftWrist).x > 0.5 && p(SensorId::RightWrist).x < -0.5);
 }
 
 #[test]
@@ -144,8 +144,8 @@ fn sensor_poses_follow_their_segment_rigidly() {
     let rest = b.forward_kinematics(&Pose::rest(b.rest_offset_m(Joint::Pelvis)));
     for seed in 1..20 {
         let g = b.forward_kinematics(&random_pose(seed));
-        for s in Sensor::ALL {
-            let seg = s.segment();
+        for s in SensorId::ALL {
+            let seg = segment(s);
             let sp = b.sensor_pose(&g, s);
             // distance from the segment joint is preserved
             let d0 = (b.sensor_pose(&rest, s).position_m - rest.position(seg)).length();
@@ -171,13 +171,13 @@ fn occlusion_inside_outside_and_rigid_invariance() {
     assert!((0.25..0.6).contains(&f), "chest fraction {f}");
     // Pelvis node (back) to left wrist node in T-pose: the line leaves the back, so little occlusion.
     // Head (back of head) to left knee (front of shank): crosses the trunk.
-    let through = b.occluded_fraction_between(&rest, Sensor::Head, Sensor::LeftKnee, 100);
+    let through = b.occluded_fraction_between(&rest, SensorId::Head, SensorId::LeftKnee, 100);
     assert!(through > 0.2, "head->knee through the trunk: {through}");
-    let free = b.occluded_fraction_between(&rest, Sensor::LeftWrist, Sensor::LeftKnee, 100);
+    let free = b.occluded_fraction_between(&rest, SensorId::LeftWrist, SensorId::LeftKnee, 100);
     assert!(free < 0.2, "left wrist -> left knee beside the body: {free}");
     // For the record: all 15 node pairs at rest.
-    for (i, &s1) in Sensor::ALL.iter().enumerate() {
-        for &s2 in &Sensor::ALL[i + 1..] {
+    for (i, &s1) in SensorId::ALL.iter().enumerate() {
+        for &s2 in &SensorId::ALL[i + 1..] {
             let d = (b.sensor_pose(&rest, s1).position_m - b.sensor_pose(&rest, s2).position_m).length();
             println!("rest {:>11} - {:<11} {d:.3} m  occluded {:.2}", s1.name(), s2.name(), b.occluded_fraction_between(&rest, s1, s2, 100));
         }
@@ -186,7 +186,7 @@ fn occlusion_inside_outside_and_rigid_invariance() {
     let mut moved = Pose::rest(DVec3::new(3.0, 1.2, -2.0));
     moved.local_rotations[0] = DQuat::from_rotation_y(1.1) * DQuat::from_rotation_x(0.3);
     let g = b.forward_kinematics(&moved);
-    for (s1, s2) in [(Sensor::Head, Sensor::LeftKnee), (Sensor::LeftWrist, Sensor::RightWrist), (Sensor::Pelvis, Sensor::RightKnee)] {
+    for (s1, s2) in [(SensorId::Head, SensorId::LeftKnee), (SensorId::LeftWrist, SensorId::RightWrist), (SensorId::Pelvis, SensorId::RightKnee)] {
         let a = b.occluded_fraction_between(&rest, s1, s2, 97);
         let c = b.occluded_fraction_between(&g, s1, s2, 97);
         assert!((a - c).abs() < 0.011, "{s1:?}-{s2:?}: {a} vs {c}");

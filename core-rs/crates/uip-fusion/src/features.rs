@@ -51,7 +51,7 @@ pub const MIN_NORMALISER_M: f64 = 0.2;
 /// finite or implausible (e.g. from body height).
 ///
 /// Non-finite inputs propagate as NaN into the affected values only; callers check
-/// [`all_finite`] before running the model.
+/// that the values are finite before running the model.
 #[must_use]
 pub fn model_input(
     ori_world: &[DMat3; SENSOR_COUNT],
@@ -87,12 +87,6 @@ pub fn model_input(
         out[DIST_OFFSET + k] = (d / norm) as f32;
     }
     out
-}
-
-/// True when every value of a frame is finite.
-#[must_use]
-pub fn all_finite(frame: &[f32]) -> bool {
-    frame.iter().all(|v| v.is_finite())
 }
 
 #[cfg(test)]

@@ -139,11 +139,6 @@ const _: () = assert!(offset_of(&MODEL_INPUT_FIELDS, "acc_root_frame_mps2") == A
 const _: () = assert!(offset_of(&MODEL_INPUT_FIELDS, "ori_root_frame_rowmajor3x3") == ORI_OFFSET);
 const _: () = assert!(offset_of(&MODEL_INPUT_FIELDS, "dist_over_head_pelvis") == DIST_OFFSET);
 
-/// Offset of a frame field (compile-time checked when used in a `const`).
-#[must_use]
-pub const fn frame_offset(name: &str) -> usize {
-    offset_of(&FRAME_FIELDS, name)
-}
 
 /// One frame's values in [`FRAME_FIELDS`] order: the only place that flattens a
 /// [`Frame`], for wasm (as f32) and Python alike. `node_stale` is 1.0 or 0.0.
@@ -202,6 +197,10 @@ pub fn layout_json() -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn frame_offset(name: &str) -> usize {
+        offset_of(&FRAME_FIELDS, name)
+    }
 
     #[test]
     fn json_offsets_are_running_sums() {

@@ -180,7 +180,6 @@ pub struct OrientationFilter {
     vqf: VQF,
     sample_period_s: f64,
     /// Samples offered so far (applied or skipped): the index of the next one.
-    samples_offered: usize,
     skipped_samples: u64,
 }
 
@@ -217,7 +216,6 @@ impl OrientationFilter {
         Ok(Self {
             vqf: VQF::new(sample_period_s, None, None, Some(reference_params())),
             sample_period_s,
-            samples_offered: 0,
             skipped_samples: 0,
         })
     }
@@ -233,41 +231,15 @@ impl OrientationFilter {
     ///
     /// A sample with a NaN or infinite component is skipped (the state is left as it
     /// was, since one NaN would poison the filter for good) and counted in
-    /// [`Self::skipped_samples`]; use [`Self::try_update`] to get an error instead.
+    /// [`Self::skipped_samples`].
     /// As in VQF, an all-zero `acc_mps2` means "no accelerometer sample": only the
     /// gyroscope step runs.
     pub fn update(&mut self, gyr_rad_s: DVec3, acc_mps2: DVec3) {
-        self.samples_offered += 1;
         if gyr_rad_s.is_finite() && acc_mps2.is_finite() {
             self.step(gyr_rad_s.to_array(), acc_mps2.to_array());
         } else {
             self.skipped_samples += 1;
         }
-    }
-
-    /// Like [`Self::update`], but a non-finite sample is an error (state untouched);
-    /// the error's `sample` counts every sample offered to this filter, from 0.
-    pub fn try_update(
-        &mut self,
-        gyr_rad_s: DVec3,
-        acc_mps2: DVec3,
-    ) -> Result<(), OrientationError> {
-        let sample = self.samples_offered;
-        self.samples_offered += 1;
-        if !gyr_rad_s.is_finite() {
-            return Err(OrientationError::NonFinite {
-                sample,
-                signal: "gyr",
-            });
-        }
-        if !acc_mps2.is_finite() {
-            return Err(OrientationError::NonFinite {
-                sample,
-                signal: "acc",
-            });
-        }
-        self.step(gyr_rad_s.to_array(), acc_mps2.to_array());
-        Ok(())
     }
 
     /// Number of samples [`Self::update`] skipped because they were not finite.
@@ -558,7 +530,7 @@ mod tests {
     }
 
     #[test]
-    fn non_finite_samples_are_skipped_or_rejected() {
+    fn non_finite_samples_are_skipped() {
         let mut f = OrientationFilter::new(0.01);
         f.update(DVec3::ZERO, DVec3::new(0.0, 0.0, STANDARD_GRAVITY_MPS2));
         let q = f.quat_sensor_to_earth();
@@ -566,17 +538,6 @@ mod tests {
         f.update(DVec3::ZERO, DVec3::new(0.0, f64::INFINITY, STANDARD_GRAVITY_MPS2));
         assert_eq!(f.skipped_samples(), 2);
         assert_eq!(f.quat_sensor_to_earth(), q);
-        assert_eq!(
-            f.try_update(DVec3::ZERO, DVec3::splat(f64::NAN)),
-            Err(OrientationError::NonFinite {
-                sample: 3,
-                signal: "acc"
-            })
-        );
-        assert_eq!(
-            f.try_update(DVec3::ZERO, DVec3::new(0.0, 0.0, STANDARD_GRAVITY_MPS2)),
-            Ok(())
-        );
         assert!(f.quat_sensor_to_earth().is_finite());
     }
 

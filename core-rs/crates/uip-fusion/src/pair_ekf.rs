@@ -53,11 +53,9 @@
 //! A plain velocity decay ([`PairEkfConfig::velocity_damping_time_s`]) is available but
 //! off. `ARCHITECTURE.md` ("UWB and pair EKF") gives the reasons and the figures.
 
-mod bank;
 mod matrix;
 mod replay;
 
-pub use bank::{NodeMotion, PairFilterBank};
 pub use matrix::Mat;
 pub use replay::{ReplayPairEkf, REPLAY_WINDOW_S};
 

@@ -164,17 +164,6 @@ impl SeqTracker {
         self.newest = None;
         self.seen = 0;
     }
-
-    /// Fraction of packets lost so far, 0 when nothing was expected.
-    #[must_use]
-    pub fn loss_fraction(&self) -> f64 {
-        let expected = self.received + self.lost;
-        if expected == 0 {
-            0.0
-        } else {
-            self.lost as f64 / expected as f64
-        }
-    }
 }
 
 #[cfg(test)]

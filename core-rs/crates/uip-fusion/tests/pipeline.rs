@@ -69,7 +69,7 @@ fn ranges(round: u32, distance_m: f64) -> Vec<Vec<u8>> {
 /// canonical mount and the node's own (arbitrary) 6D heading.
 fn tpose_orientation(id: SensorId, own_heading_rad: f64) -> DQuat {
     let body = uip_body::Body::canonical().unwrap();
-    let mount = body.mount(uip_body::Sensor::ALL[id.index()]).sensor_to_segment;
+    let mount = body.mount(id).sensor_to_segment;
     // Segment = world identity: E2W · H · q · inv(M) = I  =>  q = inv(H) · inv(E2W) · M.
     let h = DQuat::from_rotation_z(own_heading_rad);
     (h.conjugate() * EARTH_TO_MODEL_WORLD.conjugate() * mount).normalize()
@@ -206,7 +206,7 @@ fn calibration_steps_accept_good_input_and_reject_bad_with_reasons() {
     let mut fresh = Pipeline::new(PipelineConfig::default()).unwrap();
     let mut arm_down = tpose_nodes();
     let body = uip_body::Body::canonical().unwrap();
-    let mount = body.mount(uip_body::Sensor::LeftWrist).sensor_to_segment;
+    let mount = body.mount(uip_proto::SensorId::LeftWrist).sensor_to_segment;
     // Forearm rotated 80 deg about the world z axis (arm down at the side).
     let seg = DQuat::from_rotation_z(-80f64.to_radians());
     arm_down[0].sensor_to_earth = (EARTH_TO_MODEL_WORLD.conjugate() * seg * mount).normalize();

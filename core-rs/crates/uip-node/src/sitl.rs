@@ -22,6 +22,11 @@
 use std::cmp::Ordering;
 use std::collections::{BinaryHeap, HashMap};
 
+use glam::{DQuat, DVec3};
+use rand::{RngExt, SeedableRng};
+use rand_distr::{Distribution, StandardNormal};
+use rand_pcg::Pcg64Mcg;
+use uip_body::{Joint, Pose};
 use uip_proto::twr::{DwTimestamp, COUNTER_MODULUS, SPEED_OF_LIGHT_AIR_M_S, TICK_S};
 use uip_proto::{LinkQuality, SensorId, Status, SENSOR_COUNT};
 
@@ -31,74 +36,87 @@ use crate::{Actions, Config, ImuReading, Node, Role, TxRequest};
 /// IMU output data rate in the simulation, Hz.
 pub const IMU_ODR_HZ: f64 = 104.0;
 
-/// Small deterministic PRNG (SplitMix64) with a Gaussian helper; no dependencies.
+/// The seeded generator of the simulated hardware: the same kind as the sensor
+/// simulator's (`uip-sim`), from the same crates.
 #[derive(Debug, Clone)]
-pub struct Rng(u64);
+pub struct Rng(Pcg64Mcg);
 
 impl Rng {
     /// A generator from a seed.
     #[must_use]
     pub fn new(seed: u64) -> Self {
-        Rng(seed ^ 0x9E37_79B9_7F4A_7C15)
-    }
-
-    /// Next 64 random bits.
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        Rng(Pcg64Mcg::seed_from_u64(seed))
     }
 
     /// Uniform in `[0, 1)`.
     pub fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+        self.0.random::<f64>()
     }
 
-    /// Standard normal (Box–Muller).
+    /// Standard normal.
     pub fn gauss(&mut self) -> f64 {
-        let u1 = self.uniform().max(1e-300);
-        let u2 = self.uniform();
-        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+        StandardNormal.sample(&mut self.0)
     }
 }
 
-/// Six points on a swaying, walking-in-place body (metres, y up), standing in for the
-/// project's sensor simulator: pair distances span about 0.2 to 1.7 m.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct BodyModel;
+/// The canonical body (`uip-body`, 1.75 m) stepping in place, swaying and raising its
+/// left arm every 10 s: the true node positions the radio's flight times come from.
+/// Pair distances span about 0.2 to 1.7 m.
+#[derive(Debug, Clone)]
+pub struct BodyModel {
+    body: uip_body::Body,
+}
+
+impl Default for BodyModel {
+    fn default() -> Self {
+        Self::new()
+    }
+}
 
 impl BodyModel {
-    /// Positions of the six nodes at time `t` (s), in [`SensorId`] order.
+    /// The canonical body at 1.75 m.
+    ///
+    /// # Panics
+    /// If the body compiled into `uip-body` fails to load (a build defect).
     #[must_use]
-    pub fn positions(&self, t: f64) -> [[f64; 3]; SENSOR_COUNT] {
+    pub fn new() -> Self {
+        let body = uip_body::Body::canonical().and_then(|b| b.scaled_to_height(1.75)).expect("canonical body");
+        BodyModel { body }
+    }
+
+    /// The body's pose at time `t` (s).
+    fn pose(t: f64) -> Pose {
         use std::f64::consts::TAU;
         let gait = TAU * 0.9 * t; // steps in place, 0.9 Hz
-        let sway = 0.05 * (TAU * 0.3 * t).sin(); // whole body sways sideways
-        let bob = 0.02 * (2.0 * gait).sin();
         let reach = 0.5 + 0.5 * (TAU * 0.1 * t).sin(); // arm raise every 10 s, 0..1
         let lean = 0.15 * (TAU * 0.07 * t).sin(); // torso bends forward and back
-        let pelvis = [sway, 1.0 + bob, -0.10];
-        let head = [sway + 0.3 * lean * 0.2, 1.62 + bob - 0.1 * lean.abs(), -0.05 + 0.35 * lean];
-        // Wrists swing opposite to the knees; the left arm also rises overhead.
-        let lw = [
-            sway - 0.28 - 0.20 * reach,
-            0.85 + bob + 1.25 * reach,
-            0.25 * gait.sin() * (1.0 - reach) + 0.05,
-        ];
-        let rw = [sway + 0.30, 0.85 + bob + 0.1 * (gait.cos() + 1.0), -0.25 * gait.sin() + 0.05];
-        let lk = [sway - 0.10, 0.50 + 0.08 * gait.sin().max(0.0), 0.08 + 0.15 * gait.sin().max(0.0)];
-        let rk = [sway + 0.10, 0.50 + 0.08 * (-gait.sin()).max(0.0), 0.08 + 0.15 * (-gait.sin()).max(0.0)];
-        [lw, rw, lk, rk, head, pelvis]
+        let mut p = Pose::rest(DVec3::new(0.05 * (TAU * 0.3 * t).sin(), 0.0, 0.0));
+        let r = &mut p.local_rotations;
+        r[Joint::Spine1.index()] = DQuat::from_rotation_x(lean);
+        // Arms down from the T-pose, swinging opposite to the legs; the left arm rises.
+        r[Joint::LShoulder.index()] = DQuat::from_rotation_z(-1.3 * (1.0 - reach) + 0.3 * reach) * DQuat::from_rotation_x(0.4 * gait.sin() * (1.0 - reach));
+        r[Joint::RShoulder.index()] = DQuat::from_rotation_z(1.3) * DQuat::from_rotation_x(-0.4 * gait.sin());
+        r[Joint::LElbow.index()] = DQuat::from_rotation_y(0.3 + 0.3 * gait.cos());
+        r[Joint::LHip.index()] = DQuat::from_rotation_x(-0.5 * gait.sin().max(0.0));
+        r[Joint::RHip.index()] = DQuat::from_rotation_x(-0.5 * (-gait.sin()).max(0.0));
+        r[Joint::LKnee.index()] = DQuat::from_rotation_x(0.9 * gait.sin().max(0.0));
+        r[Joint::RKnee.index()] = DQuat::from_rotation_x(0.9 * (-gait.sin()).max(0.0));
+        p
+    }
+
+    /// Positions of the six nodes at time `t` (s), in [`SensorId`] order, metres, y up.
+    #[must_use]
+    pub fn positions(&self, t: f64) -> [[f64; 3]; SENSOR_COUNT] {
+        let global = self.body.forward_kinematics(&Self::pose(t));
+        self.body.sensor_poses(&global).map(|s| s.position_m.to_array())
     }
 
     /// True distance between nodes `a` and `b` at time `t`.
     #[must_use]
     pub fn distance(&self, a: SensorId, b: SensorId, t: f64) -> f64 {
         let p = self.positions(t);
-        let (pa, pb) = (p[a as usize], p[b as usize]);
-        ((pa[0] - pb[0]).powi(2) + (pa[1] - pb[1]).powi(2) + (pa[2] - pb[2]).powi(2)).sqrt()
+        let (pa, pb) = (DVec3::from(p[a as usize]), DVec3::from(p[b as usize]));
+        (pa - pb).length()
     }
 }
 
@@ -291,7 +309,7 @@ impl Sim {
             })
             .collect();
         let out = SimOutput { imu_generated: vec![Vec::new(); SENSOR_COUNT], ..SimOutput::default() };
-        Sim { cfg, rng, body: BodyModel, nodes, queue: BinaryHeap::new(), seq: 0, air: Vec::new(), air_seq: 0, out }
+        Sim { cfg, rng, body: BodyModel::new(), nodes, queue: BinaryHeap::new(), seq: 0, air: Vec::new(), air_seq: 0, out }
     }
 
     /// Runs the whole simulation and returns what it produced.

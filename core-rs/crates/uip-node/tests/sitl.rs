@@ -110,7 +110,7 @@ struct Ranging {
 }
 
 fn solve_all(r: &Reports, out: &SimOutput) -> Ranging {
-    let body = BodyModel;
+    let body = BodyModel::new();
     let mut per_pair = vec![BTreeMap::new(); PAIR_COUNT];
     let mut exchanges = 0;
     let rounds: HashSet<u16> = r.tx.keys().map(|&(_, k)| k).collect();
@@ -216,7 +216,7 @@ fn sixty_seconds_six_nodes_with_loss_drift_wrap_and_reboot() {
 /// above uses the exact reply time).
 fn host_ranging_agrees(out: &SimOutput, duration: f64) {
     use uip_fusion::uwb::BroadcastRanging;
-    let body = BodyModel;
+    let body = BodyModel::new();
     let mut host = BroadcastRanging::new();
     let mut per_pair = vec![BTreeMap::new(); PAIR_COUNT];
     for n in &out.notifications {

@@ -9,12 +9,6 @@ use crate::rng::{gauss, SimRng};
 use crate::spline::{eq10_prefilter, exp, PositionSpline, RotationSpline};
 use crate::SimConfig;
 
-/// The body crate's sensor for a wire sensor id. Both enums list the six nodes in the
-/// same order `[lw, rw, lk, rk, head, pelvis]`, so the index carries over.
-pub(crate) fn body_sensor(id: SensorId) -> uip_body::Sensor {
-    uip_body::Sensor::ALL[id.index()]
-}
-
 /// Where one node really sits this session.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MountTruth {
@@ -31,7 +25,7 @@ pub struct MountTruth {
 /// Draws the strap errors of the six nodes.
 pub(crate) fn draw_mounts(body: &Body, config: &SimConfig, rng: &mut SimRng) -> [MountTruth; SENSOR_COUNT] {
     SensorId::ALL.map(|id| {
-        let m = body.mount(body_sensor(id));
+        let m = body.mount(id);
         // Along the skin: the sensor's own x/y plane (+z points out of the skin).
         let dx = gauss(rng, config.mount_position_sigma_m);
         let dy = gauss(rng, config.mount_position_sigma_m);
@@ -137,7 +131,7 @@ fn antenna_point(body: &Body, g: &GlobalPose, position: DVec3, sensor_to_world: 
 /// World mount point and sensor orientation of every node in one posed frame.
 fn mount_poses(body: &Body, g: &GlobalPose, mounts: &[MountTruth; SENSOR_COUNT]) -> [(DVec3, DQuat); SENSOR_COUNT] {
     SensorId::ALL.map(|id| {
-        let joint = body.mount(body_sensor(id)).joint;
+        let joint = body.mount(id).joint;
         let m = &mounts[id.index()];
         (g.point(joint, m.position_segment_m), (g.rotation(joint) * m.sensor_to_segment).normalize())
     })

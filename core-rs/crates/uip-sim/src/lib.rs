@@ -19,8 +19,7 @@
 //! Everything random is drawn from named streams of one seed: the same inputs and seed
 //! give the same bytes. The noise model and its sources are in `docs/simulator.md`.
 //!
-//! Sensor ids are [`uip_proto::SensorId`] everywhere in this API; the body crate's own
-//! `uip_body::Sensor` has the same order and is converted by index internally.
+//! Sensor ids are [`uip_proto::SensorId`] everywhere, in this API and the body crate's.
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 

@@ -15,10 +15,7 @@
 //! (i, j) gets Gaussian noise `σ_Eq11(c_ij) / |c|` (less the tick-rounding variance),
 //! so the DS-TWR range noise is exactly the paper's σ0/σ1 (Eq. 11).
 
-use uip_proto::twr::{
-    ds_twr_tof_ticks, DsTwrExchange, DwTimestamp, DELAYED_TX_GRANULARITY, MAX_EXCHANGE_TICKS, METRES_PER_TICK, SPEED_OF_LIGHT_AIR_M_S,
-    TICK_S,
-};
+use uip_proto::twr::{DsTwrExchange, DwTimestamp, DELAYED_TX_GRANULARITY, METRES_PER_TICK, SPEED_OF_LIGHT_AIR_M_S};
 use uip_proto::{LinkQuality, Pair, RangeEntry, RxEntry, SensorId, UwbDistances, UwbTimestamps, SENSOR_COUNT};
 
 use crate::clock::NodeClocks;
@@ -289,34 +286,17 @@ fn node_ranges(
             a_tx3: DwTimestamp::from_ticks(a_tx3),
             b_rx3: DwTimestamp::from_ticks(b_rx3.ticks),
         };
-        let Some(d) = solve_distance_m(&ex) else { continue };
+        let Some(d) = ex.distance_m() else { continue };
         let mm = (d * 1000.0).round().clamp(0.0, u16::MAX as f64) as u16;
         let _ = out.push(RangeEntry { peer: SensorId::ALL[a], distance_mm: mm, quality: b_rx3.quality });
     }
     (!out.entries().is_empty()).then_some(UwbReport::Distances(out))
 }
 
-/// DS-TWR range of one exchange, metres, as the node firmware solves it.
-///
-/// Not [`DsTwrExchange::distance_m`]: that one also rejects exchanges whose reply time
-/// exceeds the round trip around it (`db >= ra`, `da >= rb`), which with crystals a
-/// few ppm apart happens for valid exchanges (over a 2 ms slot gap, 40 ppm of rate
-/// difference is 80 ns, against a round trip only 2·tof ≈ 8 ns longer than the reply
-/// at 1.2 m). Only the interval bound and the wrap are checked here.
-pub(crate) fn solve_distance_m(ex: &DsTwrExchange) -> Option<f64> {
-    let ra = ex.a_rx2.ticks_since(ex.a_tx1);
-    let da = ex.a_tx3.ticks_since(ex.a_rx2);
-    let rb = ex.b_rx3.ticks_since(ex.b_tx2);
-    let db = ex.b_tx2.ticks_since(ex.b_rx1);
-    if [ra, da, rb, db].iter().any(|&t| t > MAX_EXCHANGE_TICKS) {
-        return None;
-    }
-    ds_twr_tof_ticks(ra, da, rb, db).map(|t| t * TICK_S * SPEED_OF_LIGHT_AIR_M_S)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use uip_proto::twr::{ds_twr_tof_ticks, TICK_S};
 
     /// An exchange between pair (i, j) on the nominal schedule with true flight time
     /// `tof_s`, built on clocks that read true time exactly.
@@ -328,12 +308,11 @@ mod tests {
         [t_i, t_i + tof_s, t_j, t_j + tof_s, t_i2, t_i2 + tof_s].map(|t| 1e6 + t / TICK_S)
     }
 
+    /// The time of flight of `e` in (fractional) ticks, by the one DS-TWR solver; the
+    /// formula is homogeneous, so solving in milli-ticks keeps the fraction.
     fn tof_ticks(e: &[f64; 6]) -> f64 {
-        let ra = e[3] - e[0];
-        let da = e[4] - e[3];
-        let rb = e[5] - e[2];
-        let db = e[2] - e[1];
-        (ra * rb - da * db) / (ra + rb + da + db)
+        let m = e.map(|t| (t * 1000.0).round() as u64);
+        ds_twr_tof_ticks(m[3] - m[0], m[4] - m[3], m[5] - m[2], m[2] - m[1]).unwrap() / 1000.0
     }
 
     #[test]
@@ -357,13 +336,11 @@ mod tests {
     }
 
     #[test]
-    fn solve_agrees_with_the_proto_exchange_when_clocks_agree() {
+    fn the_proto_exchange_solves_the_nominal_schedule() {
         let config = SimConfig::default();
         let e = exchange(1, 3, 5e-9, &config).map(|t| DwTimestamp::from_ticks(t.round() as u64));
         let ex = DsTwrExchange { a_tx1: e[0], b_rx1: e[1], b_tx2: e[2], a_rx2: e[3], a_tx3: e[4], b_rx3: e[5] };
-        let ours = solve_distance_m(&ex).unwrap();
-        let proto = ex.distance_m().unwrap();
-        assert!((ours - proto).abs() < 1e-12);
-        assert!((ours - 5e-9 * SPEED_OF_LIGHT_AIR_M_S).abs() < 0.01);
+        let d = ex.distance_m().unwrap();
+        assert!((d - 5e-9 * SPEED_OF_LIGHT_AIR_M_S).abs() < 0.01);
     }
 }

@@ -61,7 +61,7 @@ fn noise_free_gyro_matches_the_frame_truth() {
     for f in sim.truth.frames.iter().step_by(7) {
         let g = b.forward_kinematics(&poses[f.clip_frame.unwrap()]);
         for id in SensorId::ALL {
-            let sp = b.sensor_pose(&g, uip_body::Sensor::ALL[id.index()]);
+            let sp = b.sensor_pose(&g, id);
             // B-spline approximation of 60 Hz frames: well under a degree, a few mm.
             assert!(f.sensor_to_world[id.index()].angle_between(sp.sensor_to_world) < 0.5 * DEG, "{id:?} at {}", f.time_s);
             assert!((f.position_world_m[id.index()] - sp.position_m).length() < 0.005, "{id:?} at {}", f.time_s);
@@ -80,7 +80,7 @@ fn still_accelerometer_reads_gravity_along_its_up_axis() {
         let dec = decode_sim(&sim);
         let g = b.forward_kinematics(&pose);
         for id in SensorId::ALL {
-            let up_sensor = b.sensor_pose(&g, uip_body::Sensor::ALL[id.index()]).sensor_to_world.inverse() * DVec3::Y;
+            let up_sensor = b.sensor_pose(&g, id).sensor_to_world.inverse() * DVec3::Y;
             let lsb = AccelRange::G16.mps2_per_lsb();
             for s in &dec.imu[id.index()] {
                 let a = s.accel_mps2();

@@ -220,7 +220,7 @@ fn calibration_prefix_stands_still_then_blends_into_the_clip() {
         t
     });
     for id in SensorId::ALL {
-        let want = b.sensor_pose(&g, uip_body::Sensor::ALL[id.index()]);
+        let want = b.sensor_pose(&g, id);
         let f = &sim.truth.frames[30];
         assert!(f.sensor_to_world[id.index()].angle_between(want.sensor_to_world) < 1e-6, "{id:?}");
         assert!((f.position_world_m[id.index()] - want.position_m).length() < 1e-6, "{id:?}");
@@ -238,7 +238,7 @@ fn calibration_prefix_stands_still_then_blends_into_the_clip() {
     let g = b.forward_kinematics(&poses[60]);
     let f = &sim.truth.frames[300];
     for id in SensorId::ALL {
-        let want = b.sensor_pose(&g, uip_body::Sensor::ALL[id.index()]);
+        let want = b.sensor_pose(&g, id);
         assert!(f.sensor_to_world[id.index()].angle_between(want.sensor_to_world) < 0.01);
     }
 }
@@ -295,9 +295,3 @@ fn bad_input_is_an_error_not_a_panic() {
     assert!(e.to_string().contains("accel_smoothing_frames"), "{e}");
 }
 
-#[test]
-fn sensor_ids_convert_to_the_body_crate_by_index() {
-    for id in SensorId::ALL {
-        assert_eq!(uip_body::Sensor::ALL[id.index()].name(), id.name());
-    }
-}

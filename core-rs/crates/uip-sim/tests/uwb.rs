@@ -6,7 +6,7 @@ mod support;
 use std::collections::HashMap;
 
 use support::*;
-use uip_proto::twr::{ds_twr_tof_ticks, DsTwrExchange, DwTimestamp, MAX_EXCHANGE_TICKS, SPEED_OF_LIGHT_AIR_M_S, TICK_S};
+use uip_proto::twr::{DsTwrExchange, DwTimestamp};
 use uip_proto::{Pair, SensorId, UwbTimestamps};
 use uip_sim::{simulate, SimConfig, Simulation, Transport, UwbExchangeTruth, UwbOutput};
 
@@ -25,7 +25,7 @@ fn wrists_are_occluded_behind_the_back_but_not_in_front() {
         // The body crate's own query on the raw mount points, for comparison: it also
         // counts the few centimetres inside each wrist's own capsule.
         let g = b.forward_kinematics(&pose);
-        let raw = b.occluded_fraction_between(&g, uip_body::Sensor::LeftWrist, uip_body::Sensor::RightWrist, 200);
+        let raw = b.occluded_fraction_between(&g, uip_proto::SensorId::LeftWrist, uip_proto::SensorId::RightWrist, 200);
         println!("{name}: wrist-wrist occluded fraction {c:.3} (raw mount points {raw:.3})");
         got.push(c);
         let ex: Vec<&UwbExchangeTruth> = sim.truth.uwb.iter().filter(|e| e.pair == ww).collect();
@@ -67,20 +67,6 @@ fn node_ranges(sim: &Simulation) -> HashMap<(u16, Pair), f64> {
     out
 }
 
-/// The asymmetric DS-TWR range with the 40-bit wrap handled. Deliberately not
-/// `DsTwrExchange::distance_m`, whose reply-shorter-than-round-trip check rejects valid
-/// exchanges between drifting clocks (see the crate's `uwb` module).
-fn solve(ex: &DsTwrExchange) -> Option<f64> {
-    let ra = ex.a_rx2.ticks_since(ex.a_tx1);
-    let da = ex.a_tx3.ticks_since(ex.a_rx2);
-    let rb = ex.b_rx3.ticks_since(ex.b_tx2);
-    let db = ex.b_tx2.ticks_since(ex.b_rx1);
-    if [ra, da, rb, db].iter().any(|&t| t > MAX_EXCHANGE_TICKS) {
-        return None;
-    }
-    ds_twr_tof_ticks(ra, da, rb, db).map(|t| t * TICK_S * SPEED_OF_LIGHT_AIR_M_S)
-}
-
 /// Ranges solved from the broadcast reports by DS-TWR, as the host does: for pair
 /// (i < j) and round r, i's TX of r, j's RX of it, j's TX of r, i's RX of that (in i's
 /// report of r+1), i's TX of r+1 and j's RX of it.
@@ -96,7 +82,7 @@ fn host_ranges(sim: &Simulation) -> HashMap<(u16, Pair), f64> {
             let (Some(rep_j), Some(next_j)) = (reports.get(&(j, r)), reports.get(&(j, r1))) else { continue };
             let (Some(b_rx1), Some(a_rx2), Some(b_rx3)) = (rx(rep_j, i, r), rx(next_i, j, r), rx(next_j, i, r1)) else { continue };
             let ex = DsTwrExchange { a_tx1: rep_i.tx, b_rx1, b_tx2: rep_j.tx, a_rx2, a_tx3: next_i.tx, b_rx3 };
-            if let Some(d) = solve(&ex) {
+            if let Some(d) = DsTwrExchange::distance_m(&ex) {
                 out.insert((r, pair(i, j)), d);
             }
         }

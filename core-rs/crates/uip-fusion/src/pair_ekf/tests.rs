@@ -184,32 +184,6 @@ fn relative_orientation_is_qi_inverse_qj() {
 }
 
 #[test]
-fn bank_predicts_through_a_missing_node() {
-    use uip_proto::{SensorId, SENSOR_COUNT};
-    let mounts: [DVec3; SENSOR_COUNT] = std::array::from_fn(|k| DVec3::new(0.1 * k as f64, 0.2, 1.0 + 0.05 * k as f64));
-    let mut bank = PairFilterBank::from_t_pose(&mounts, PairEkfConfig::default()).unwrap();
-    let still = NodeMotion { acc_world_mps2: DVec3::ZERO, orientation: DQuat::IDENTITY };
-    let mut nodes = [Some(still); SENSOR_COUNT];
-    nodes[SensorId::Head.index()] = None;
-    for _ in 0..200 {
-        bank.predict(DT, &nodes).unwrap();
-    }
-    let head_pelvis = uip_proto::Pair::new(SensorId::Head, SensorId::Pelvis).unwrap();
-    let wrists = uip_proto::Pair::new(SensorId::LeftWrist, SensorId::RightWrist).unwrap();
-    // The pair with the missing node is far less certain than a pair of present ones:
-    // 3 m/s² white noise over 2 s adds ≈ 9 · 0.01 · 2³/3 ≈ 0.24 m² of variance.
-    let extra = bank.filter(head_pelvis).distance_variance_m2() - bank.filter(wrists).distance_variance_m2();
-    assert!(extra > 0.15, "{extra}");
-    assert!((bank.distances_m()[wrists.index()] - mounts[1].distance(mounts[0])).abs() < 1e-12);
-    // A NaN input anywhere leaves every filter as it was.
-    let before = bank.clone();
-    nodes[0] = Some(NodeMotion { acc_world_mps2: DVec3::NAN, orientation: DQuat::IDENTITY });
-    assert_eq!(bank.predict(DT, &nodes), Err(EkfError::NonFiniteInput));
-    assert_eq!(bank, before);
-    assert!(bank.update_range(wrists, 0.12, 0.0026).unwrap().is_fused());
-}
-
-#[test]
 fn bias_state_couples_into_position_and_can_be_switched_off() {
     // With the bias state, uncertainty of b leaks into x as dt²/2 per step...
     let mut with_bias = filter_at(DVec3::X);

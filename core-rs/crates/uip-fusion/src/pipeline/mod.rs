@@ -131,7 +131,7 @@ impl Pipeline {
         let global = body.forward_kinematics(&Pose::rest(DVec3::ZERO));
         let poses = body.sensor_poses(&global);
         let tpose_mounts_m = core::array::from_fn(|i| poses[i].position_m);
-        let nominal_sensor_to_segment = core::array::from_fn(|i| body.mount(uip_body::Sensor::ALL[i]).sensor_to_segment);
+        let nominal_sensor_to_segment = core::array::from_fn(|i| body.mount(SensorId::ALL[i]).sensor_to_segment);
         let nodes = SensorId::ALL.map(Node::new);
         let pairs = core::array::from_fn(|_| PairState {
             ekf: None,
@@ -233,12 +233,6 @@ impl Pipeline {
     #[must_use]
     pub fn clock_offset_s(&self, id: SensorId) -> Option<f64> {
         self.nodes[id.index()].clock.to_host(0.0)
-    }
-
-    /// Replaces a node's calibration (e.g. restored from a recording). Applies to samples
-    /// processed from now on.
-    pub fn set_calibration(&mut self, id: SensorId, calibration: NodeCalibration) {
-        self.nodes[id.index()].calibration = calibration;
     }
 }
 

@@ -84,16 +84,26 @@ pub(super) struct PairOutputs {
 }
 
 impl Pipeline {
-    pub(super) fn push_uwb_timestamps(&mut self, id: SensorId, seq: u16, report: &UwbTimestamps, host_s: f64) {
+    /// Takes a node's ranging report of any kind in: `None` for a duplicate; else the
+    /// report's time on the pipeline's line (the node's newest sample, or its arrival
+    /// before the node has samples), with `slot_round` observed at that time.
+    fn uwb_report_time(&mut self, id: SensorId, seq: u16, slot_round: u16, host_s: f64) -> Option<f64> {
         let node = &mut self.nodes[id.index()];
         if node.uwb_seq.observe(seq) == SeqEvent::Duplicate {
-            return;
+            return None;
         }
         node.last_heard_host_s = Some(host_s);
-        let t = node.newest_host_s().unwrap_or(host_s);
-        if node.newest_host_s().is_some() {
-            self.rounds.observe(report.round, t);
+        match node.newest_host_s() {
+            Some(t) => {
+                self.rounds.observe(slot_round, t);
+                Some(t)
+            }
+            None => Some(host_s),
         }
+    }
+
+    pub(super) fn push_uwb_timestamps(&mut self, id: SensorId, seq: u16, report: &UwbTimestamps, host_s: f64) {
+        let Some(t) = self.uwb_report_time(id, seq, report.round, host_s) else { return };
         match self.ranging.push(id, report) {
             Ok(ranges) => {
                 for r in ranges {
@@ -107,16 +117,8 @@ impl Pipeline {
     }
 
     pub(super) fn push_uwb_distances(&mut self, id: SensorId, seq: u16, report: &UwbDistances, host_s: f64) {
-        let node = &mut self.nodes[id.index()];
-        if node.uwb_seq.observe(seq) == SeqEvent::Duplicate {
-            return;
-        }
-        node.last_heard_host_s = Some(host_s);
-        let t = node.newest_host_s().unwrap_or(host_s);
         // The report rides in the node's frame of the round after the one it is about.
-        if node.newest_host_s().is_some() {
-            self.rounds.observe(report.round.wrapping_add(1), t);
-        }
+        let Some(t) = self.uwb_report_time(id, seq, report.round.wrapping_add(1), host_s) else { return };
         let at = self.rounds.time_of(report.round).unwrap_or(t);
         for e in report.entries() {
             if let Some(pair) = Pair::new(id, e.peer) {

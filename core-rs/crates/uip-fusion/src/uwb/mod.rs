@@ -2,8 +2,7 @@
 //!
 //! 1. [`ranging`]: pairs the broadcast timestamp reports of the six nodes into
 //!    double-sided two-way-ranging exchanges and solves one raw range per pair and round.
-//! 2. [`range_calibration`]: the one affine map raw → true range (RANSAC fit, once for
-//!    all nodes) and the optional temperature term.
+//! 2. [`range_calibration`]: the one affine map raw → true range, for all nodes.
 //! 3. [`gating`]: drops ranges no human body of 1.5–2.0 m could produce, before the
 //!    per-pair EKF ([`crate::pair_ekf`]) sees them.
 //!
@@ -14,5 +13,5 @@ pub mod range_calibration;
 pub mod ranging;
 
 pub use gating::{GateConfigError, GateReject, PlausibleRanges};
-pub use range_calibration::{CalibrationError, RangeCalibration, RansacConfig, RansacFit, TemperatureCorrection};
+pub use range_calibration::RangeCalibration;
 pub use ranging::{BroadcastRanging, RangingError, RangingStats, RawRange};
