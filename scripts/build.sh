@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Builds what the app serves: the wasm core (bound for the browser) and the web bundle.
-# `build.sh wasm` stops after the wasm core (tests use it without bundling).
+# `build.sh wasm` stops after the wasm core and the layout module generated from it
+# (tests use them without bundling).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
@@ -17,6 +18,8 @@ if [ ! -f "$out/uip_wasm_bg.wasm" ] || [ "$wasm" -nt "$out/uip_wasm_bg.wasm" ]; 
   # pipeline worker and from Node tests alike.
   wasm-bindgen --target web --out-dir "$out" "$wasm"
 fi
+# The TypeScript frame layout (web/src/generated/layout.ts) from the core just built.
+node scripts/gen-layout.mjs
 
 [ "$what" = wasm ] && exit 0
 

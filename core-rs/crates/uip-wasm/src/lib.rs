@@ -49,10 +49,9 @@ pub fn decode_packets(bytes: &[u8]) -> Result<JsValue, JsValue> {
     serde::Serialize::serialize(&packets, &ser).map_err(|e| js_error("internal", &e.to_string()))
 }
 
-/// Layout of one frame in [`Pipeline::take_frames`], as JSON: `{"stride": N, "<field>":
-/// [offset, len], ...}`. The worker reads offsets from here, never hard-codes them.
-#[wasm_bindgen(js_name = frameLayout)]
-pub fn frame_layout() -> String {
+/// The frame, model input and pose layouts as JSON (names, offsets, lengths, units).
+#[wasm_bindgen(js_name = layoutJson)]
+pub fn layout_json() -> String {
     frame::layout_json()
 }
 
@@ -140,7 +139,7 @@ impl Pipeline {
         }
     }
 
-    /// The frames emitted so far, concatenated (`frameLayout().stride` floats each);
+    /// The frames emitted so far, concatenated (`layoutJson()` frame stride floats each);
     /// clears them.
     #[wasm_bindgen(js_name = takeFrames)]
     pub fn take_frames(&mut self) -> Vec<f32> {
