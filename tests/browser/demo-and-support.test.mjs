@@ -56,7 +56,7 @@ test('Web Bluetooth missing: explains, offers the demo, and the demo streams', a
   const [q, clear] = [await quality('left_knee-head'), await quality('head-pelvis')];
   assert.ok(q > 0.2 && q < 0.65, `a pair across the body has poorer line of sight, got ${q}`);
   assert.ok(clear > q, `head–pelvis (${clear}) ranges better than head–left knee (${q})`);
-  assert.match(await page.getAttribute('[data-testid=core-state]', 'data-core'), /^(pipeline|interim)$/);
+  assert.match(await page.getAttribute('[data-testid=core-state]', 'data-core'), /^pipeline$/);
   // The plot has data.
   await until(page, () => document.querySelectorAll('.plot-host canvas').length > 0, null, { what: 'uPlot canvas' });
 

@@ -5,7 +5,8 @@
 import { readFileSync } from 'node:fs';
 import { gunzipSync } from 'node:zlib';
 import { beforeAll, describe, expect, it } from 'vitest';
-import init, { Pipeline, decodePackets, frameLayout } from '../../web/src/wasm/pkg/uip_wasm.js';
+import init, { Pipeline, decodePackets } from '../../web/src/wasm/pkg/uip_wasm.js';
+import { FRAME } from '../../web/src/generated/layout';
 import { MAX_NOTIFICATION_BYTES, type RawRecord } from '../../web/src/features/live-capture/shared/raw-stream';
 import { loadRawStreamCodec } from '../support/raw-stream-codec';
 
@@ -45,7 +46,7 @@ describe('demo stream', () => {
   });
 
   it('gives 60 Hz frames with all 15 pairs ranged through the wasm Pipeline', () => {
-    const layout = JSON.parse(frameLayout());
+    const layout = { stride: FRAME.stride, time_s: [FRAME.fields.time_s.offset] as const };
     const p = new Pipeline(JSON.stringify({ model_rate_hz: 60, body_height_m: 1.75 }));
     const chunks: Float32Array[] = [];
     for (const r of records) {

@@ -2,7 +2,8 @@
 // stats and calibration answers as JSON, bad bytes counted rather than thrown.
 import { readFileSync } from 'node:fs';
 import { beforeAll, describe, expect, it } from 'vitest';
-import init, { Pipeline, benchWorkload, frameLayout } from '../../web/src/wasm/pkg/uip_wasm.js';
+import init, { Pipeline, benchWorkload, layoutJson } from '../../web/src/wasm/pkg/uip_wasm.js';
+import { FRAME, LAYOUT_JSON, MODEL_INPUT, SENSORS } from '../../web/src/generated/layout';
 
 beforeAll(async () => {
   await init({ module_or_path: readFileSync(new URL('../../web/src/wasm/pkg/uip_wasm_bg.wasm', import.meta.url)) });
@@ -10,9 +11,10 @@ beforeAll(async () => {
 
 describe('wasm Pipeline', () => {
   it('turns 10 s of six-node packets into 60 Hz frames', () => {
-    const layout = JSON.parse(frameLayout());
-    expect(layout.model_input[1]).toBe(87);
-    expect(layout.sensors).toEqual(['left_wrist', 'right_wrist', 'left_knee', 'right_knee', 'head', 'pelvis']);
+    expect(layoutJson()).toBe(LAYOUT_JSON);
+    expect(FRAME.fields.model_input.len).toBe(MODEL_INPUT.stride);
+    expect(SENSORS).toHaveLength(6);
+    const layout = { stride: FRAME.stride, time_s: [FRAME.fields.time_s.offset] as const, model_input: [FRAME.fields.model_input.offset] as const };
     const w = benchWorkload(10);
     const p = new Pipeline('{"body_height_m": 1.8}');
     p.pushMany(w.bytes(), w.lengths(), w.hostTimesMs());
@@ -24,7 +26,7 @@ describe('wasm Pipeline', () => {
     const times = Array.from({ length: n }, (_, i) => frames[i * layout.stride + layout.time_s[0]]!);
     for (let i = 1; i < n; i++) expect(times[i]! - times[i - 1]!).toBeCloseTo(1 / 60, 3);
     const last = frames.subarray((n - 1) * layout.stride, n * layout.stride);
-    expect(Array.from(last.subarray(layout.model_input[0], layout.model_input[0] + 87)).every(Number.isFinite)).toBe(true);
+    expect(Array.from(last.subarray(layout.model_input[0], layout.model_input[0] + MODEL_INPUT.stride)).every(Number.isFinite)).toBe(true);
     const stats = JSON.parse(p.statsJson(10_500));
     expect(stats.nodes).toHaveLength(6);
     for (const node of stats.nodes) {

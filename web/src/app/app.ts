@@ -69,7 +69,7 @@ export function startApp(root: HTMLElement): void {
     showFrames: (e) => {
       status.plot.push(e);
       viewer.avatar.start();
-      viewer.avatar.onFrames(e);
+      viewer.avatar.showFrames(e);
     },
   });
   window.uip = {
@@ -154,7 +154,7 @@ export function startApp(root: HTMLElement): void {
   });
   session.autoCalibrations.on((r) => calibration.showAuto(r));
   status.attach(session);
-  viewer.attach(session);
+  viewer.attach(bridge);
   debug.attach(session, () => viewer.avatar.fps);
   calibration.setSession(undefined);
 

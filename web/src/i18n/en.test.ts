@@ -18,7 +18,7 @@ describe('i18n', () => {
       ...STATUS_FLAGS.map((f) => `flag-${f}`),
       ...CALIBRATION_STEPS.map((s) => `calibration-step-${s}`),
       ...TRANSPORT_KINDS.map((k) => `source-kind-${k}`),
-      ...['pipeline', 'interim'].map((k) => `app-core-kind-${k}`),
+      ...['pipeline'].map((k) => `app-core-kind-${k}`),
       ...['gateway', 'demo', 'replay'].map((l) => `link-${l}`),
     ];
     expect(keys.filter((k) => !(k in en))).toEqual([]);

@@ -7,7 +7,6 @@ export const en = {
   'app-core-loading': 'Loading the core…',
   'app-core-ready': 'Core ready (protocol v{version}, {core}).',
   'app-core-kind-pipeline': 'fusion pipeline',
-  'app-core-kind-interim': 'decode-only core: fusion and pose are not in this build yet',
   'app-core-failed': 'The core failed to load: {error}',
 
   'source-heading': 'Source',

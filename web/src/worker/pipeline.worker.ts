@@ -4,7 +4,6 @@
 import init, * as wasm from '../wasm/pkg/uip_wasm.js';
 import wasmUrl from '../wasm/pkg/uip_wasm_bg.wasm?url';
 import ortWasmUrl from 'onnxruntime-web/ort-wasm-simd-threaded.wasm?url';
-import type { CoreModule } from '../features/live-capture/worker/core';
 import { createPipelineApi } from '../features/live-capture/worker/pipeline';
 import { PoseModel } from '../features/pose/worker/pose-model';
 import { expose } from './rpc';
@@ -12,7 +11,7 @@ import { expose } from './rpc';
 const api = createPipelineApi(
   async () => {
     await init({ module_or_path: wasmUrl });
-    return wasm as unknown as CoreModule;
+    return wasm;
   },
   async (baseUrl) => {
     const ort = await import('onnxruntime-web/wasm');
@@ -24,5 +23,6 @@ const api = createPipelineApi(
   },
 );
 
-// The raw-stream codec is stateless: it need not wait for the session's calls.
-expose(api, undefined, ['parseRawStream', 'encodeRawStream']);
+// The raw-stream codec is stateless, and the avatar's port touches no session: they need
+// not wait for the session's calls.
+expose(api, undefined, ['parseRawStream', 'encodeRawStream', 'attachAvatar']);

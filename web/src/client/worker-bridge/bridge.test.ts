@@ -24,7 +24,7 @@ describe('PipelineBridge', () => {
   const slowApi = (log: string[]) => ({
     async open() {
       log.push('open');
-      return { layout: { stride: 1, time_s: 0 }, coreKind: 'interim', protocolVersion: 1 };
+      return { layout: { stride: 1, time_s: 0 }, coreKind: 'pipeline', protocolVersion: 1 };
     },
     async step(batch: { bytes: Uint8Array }) {
       log.push(`step ${batch.bytes.length}`);
@@ -46,7 +46,7 @@ describe('PipelineBridge', () => {
     const [opened, stepped] = await Promise.all([bridge.open(signal, { model_rate_hz: 60, body_height_m: 1.7 }), bridge.step(signal, batch, 0, false)]);
     expect(c.started).toBe(1);
     expect(log).toEqual(['open', 'step 4']);
-    expect(opened.coreKind).toBe('interim');
+    expect(opened.coreKind).toBe('pipeline');
     expect(Array.from(stepped.frames)).toEqual([1, 2, 3]);
     expect(batch.bytes.byteLength).toBe(0); // moved to the worker, not copied
     bridge.terminate();

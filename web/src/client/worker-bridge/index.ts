@@ -6,7 +6,9 @@
 //   `expose` chains them); the page does not wait for one answer before sending the
 //   next, because an answer reaches the page only between its animation frames;
 // - a worker-side error is thrown here again (same name, message and `code`);
-// - frames and notification batches move as transferable ArrayBuffers.
+// - frames and notification batches move as transferable ArrayBuffers;
+// - the avatar's render loop gets its own channel to each worker (`connectAvatar`): live
+//   poses go there directly, not through the page.
 // Unlike squoosh, there is no idle timeout: the worker holds the live session's state,
 // so it lives until `terminate()`.
 import type { CalibrationResult, CalibrationStep } from '../../features/calibration/shared/steps';
@@ -29,6 +31,7 @@ export class PipelineBridge {
   #worker: Worker | undefined;
   #nextId = 1;
   #pending = new Map<number, { resolve(v: unknown): void; reject(e: unknown): void }>();
+  #avatar: ((port: MessagePort) => void) | undefined;
 
   /** `createWorker`: for tests; the default starts worker/pipeline.worker.ts. */
   constructor(createWorker?: () => Worker) {
@@ -61,6 +64,21 @@ export class PipelineBridge {
   /** Writes records as a raw stream file with the wasm core (their buffers are transferred). */
   encodeRawStream(signal: AbortSignal, records: PackedRawRecords): Promise<Uint8Array> {
     return this.#call(signal, 'encodeRawStream', [records], transferablesOf(records));
+  }
+
+  /** Gives `attach` a MessagePort on which the worker posts every step's poses (`AvatarPoses`),
+   * now and again for each worker this bridge starts (after `terminate`). */
+  connectAvatar(attach: (port: MessagePort) => void): void {
+    this.#avatar = attach;
+    if (this.#worker) this.#connectAvatar();
+  }
+
+  #connectAvatar(): void {
+    if (!this.#avatar) return;
+    const channel = new MessageChannel();
+    // Runs on no session and ends with the worker: nothing to abort.
+    this.#send(new AbortController().signal, 'attachAvatar', [channel.port1], [channel.port1]).catch(() => undefined);
+    this.#avatar(channel.port2);
   }
 
   /** Stops the worker now; pending calls reject. The next call starts a fresh one. */
@@ -109,6 +127,7 @@ export class PipelineBridge {
       this.terminate(new Error(`pipeline worker failed: ${event.message || 'could not start'}`));
     });
     this.#worker = worker;
+    this.#connectAvatar();
     return worker;
   }
 }

@@ -29,7 +29,7 @@ function fakeBridge(log: string[]) {
   const b: SessionBridge = {
     async open() {
       log.push('open');
-      return { layout: { stride: 1, time_s: 0 }, coreKind: 'interim', protocolVersion: 1 };
+      return { layout: { stride: 1, time_s: 0 }, coreKind: 'pipeline', protocolVersion: 1 };
     },
     async step(_s, batch: NotificationBatch, nowMs, wantStats) {
       const got: string[] = [];
@@ -62,7 +62,7 @@ describe('CaptureSession', () => {
     s.frames.on((f) => (frames += f.count));
     s.stats.on(() => stats++);
     const opened = await s.start(t);
-    expect(opened.coreKind).toBe('interim');
+    expect(opened.coreKind).toBe('pipeline');
     expect(t.connected).toBe(true);
     t.notes.emit({ bytes: Uint8Array.of(7), hostTimeMs: 10_012 });
     t.notes.emit({ bytes: Uint8Array.of(8), hostTimeMs: 10_015 });

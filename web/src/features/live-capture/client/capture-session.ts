@@ -50,6 +50,8 @@ export interface FramesEvent {
   frames: Float32Array;
   count: number;
   layout: FrameLayout;
+  /** The pose model's `pelvis_rest_m` when the frames carry a pose: the world pelvis is `root_pos_m` plus this. */
+  pelvisRestM?: readonly number[];
 }
 
 /** A calibration step the session ran, with its answer (times on the session clock). */
@@ -336,6 +338,6 @@ export class CaptureSession {
     const t = typeof layout.time_s === 'number' ? layout.time_s : layout.time_s[0];
     const period = 1 / this.#config.model_rate_hz;
     for (let k = 0; k < r.frameCount; k++) this.perf.frameAt(r.frames[k * layout.stride + t]!, period);
-    this.frames.emit({ frames: r.frames, count: r.frameCount, layout });
+    this.frames.emit({ frames: r.frames, count: r.frameCount, layout, pelvisRestM: this.#opened?.poseModel?.pelvis_rest_m });
   }
 }

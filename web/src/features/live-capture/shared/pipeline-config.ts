@@ -1,4 +1,5 @@
 // What the pipeline worker is opened with, and what it answers.
+import { FRAME } from '../../../generated/layout';
 
 /** `new Pipeline(configJson)`. */
 export interface PipelineConfig {
@@ -11,9 +12,11 @@ export interface PipelineConfig {
 export const defaultPipelineConfig: PipelineConfig = { model_rate_hz: 60, body_height_m: 1.75 };
 
 /**
- * `frameLayout()`: where each quantity sits in a frame of `stride` floats, as
- * [offset, length] (`time_s` may also be a bare offset). Which quantities exist depends
- * on the core: read them by name and treat a missing one as absent.
+ * Where each quantity sits in a frame of `stride` floats, as [offset, length] (`time_s`
+ * may also be a bare offset): the core's frame (`FRAME`, generated from the core's
+ * `layoutJson()`) and, when a pose model runs, the pose appended (`withPoseFields`). A
+ * recording's manifest stores the layout of its frames in this form; which quantities
+ * exist depends on what made them: read them by name and treat a missing one as absent.
  */
 export interface FrameLayout {
   stride: number;
@@ -27,13 +30,21 @@ export function layoutRange(layout: FrameLayout, name: string): [number, number]
   return Array.isArray(r) && typeof r[0] === 'number' && typeof r[1] === 'number' ? [r[0], r[1]] : undefined;
 }
 
+/** A generated layout table as FrameLayout entries, its offsets moved by `at`. */
+export function layoutEntries(table: { fields: Record<string, { offset: number; len: number }> }, at = 0): Record<string, [number, number]> {
+  return Object.fromEntries(Object.entries(table.fields).map(([name, f]) => [name, [at + f.offset, f.len]]));
+}
+
+/** The core's frames (`Pipeline.takeFrames()`). */
+export const CORE_FRAME_LAYOUT: FrameLayout = { ...layoutEntries(FRAME), stride: FRAME.stride, time_s: [FRAME.fields.time_s.offset, FRAME.fields.time_s.len] };
+
 /** Offset of the frame time (s, session clock). */
 export function timeOffset(layout: FrameLayout): number {
   return typeof layout.time_s === 'number' ? layout.time_s : layout.time_s[0];
 }
 
-/** Which core the worker runs: the Rust pipeline, or the decode-only stand-in. */
-export type CoreKind = 'pipeline' | 'interim';
+/** Which core the worker runs: the Rust pipeline (the wasm build), the only one. */
+export type CoreKind = 'pipeline';
 
 /** How the worker opens a session, beside the core's own config. */
 export interface OpenOptions {
@@ -46,7 +57,17 @@ export interface OpenResult {
   coreKind: CoreKind;
   protocolVersion: number;
   /** The pose model that runs, when one does. */
-  poseModel?: { name: string; params: number; licence: string };
+  poseModel?: PoseModelInfo;
   /** Why no pose model runs although one was asked for. */
   poseModelError?: string;
+}
+
+/** The pose model a session runs, as the page sees it. */
+export interface PoseModelInfo {
+  name: string;
+  params: number;
+  licence: string;
+  /** Pelvis rest position on the model's canonical body, m: the world pelvis is the
+   * frame's `root_pos_m` (the model's output, 0 at its start) plus this. */
+  pelvis_rest_m: [number, number, number];
 }

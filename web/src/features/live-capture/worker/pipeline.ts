@@ -1,17 +1,35 @@
 // The pipeline worker's API: owns the wasm core and the pose model (onnxruntime-web).
 // Runs inside the worker (worker/pipeline.worker.ts); the page reaches it through
-// PipelineBridge. No DOM.
+// PipelineBridge, and the avatar's render loop takes the poses from it directly through
+// a MessagePort (`attachAvatar`). No DOM.
+import { FRAME, LAYOUT_JSON, MODEL_INPUT } from '../../../generated/layout';
 import type { CalibrationResult, CalibrationStep } from '../../calibration/shared/steps';
 import { withPoseFields } from '../../pose/shared/pose-layout';
 import type { PoseModel } from '../../pose/worker/pose-model';
-import { POSE_STEP_FLOATS } from '../../pose/worker/pose-model';
 import type { PipelineStats } from '../../status/shared/stats';
-import { forEachInBatch, type NotificationBatch } from '../shared/batch';
-import type { FrameLayout, OpenOptions, OpenResult, PipelineConfig } from '../shared/pipeline-config';
-import { layoutRange } from '../shared/pipeline-config';
+import { packPoses } from '../../viewer/shared/avatar-messages';
+import type { NotificationBatch } from '../shared/batch';
+import { CORE_FRAME_LAYOUT, type FrameLayout, type OpenOptions, type OpenResult, type PipelineConfig } from '../shared/pipeline-config';
 import type { PackedRawRecords } from '../shared/raw-stream';
-import { createCore, type CaptureCore, type CoreModule } from './core';
 import { encodeRawStreamWith, parseRawStreamWith, type RawStreamModule } from './raw-stream-codec';
+
+/** The wasm `Pipeline` (web/src/wasm/pkg/uip_wasm.js), as the worker uses it. */
+export interface CaptureCore {
+  pushMany(bytes: Uint8Array, lengths: Uint32Array, hostTimesMs: Float64Array): void;
+  poll(hostTimeMs: number): number;
+  takeFrames(): Float32Array;
+  /** Node and pair health as of `hostTimeMs` (ages and rates need a "now"). */
+  statsJson(hostTimeMs: number): string;
+  calibrate(step: string, startMs: number, endMs: number): string;
+  free(): void;
+}
+
+/** What the worker needs of the wasm module. */
+export interface CoreModule extends RawStreamModule {
+  Pipeline: new (configJson: string) => CaptureCore;
+  layoutJson(): string;
+  protocolVersion(): number;
+}
 
 export interface StepResult {
   /** Frames that became ready, `layout.stride` floats each (buffer transferred). */
@@ -30,36 +48,41 @@ export type PoseModelLoader = (baseUrl: string) => Promise<PoseModel>;
 
 interface Session {
   core: CaptureCore;
-  /** The core's own frame layout. */
-  coreLayout: FrameLayout;
-  /** What the page gets: the core's layout, plus the pose fields when a model runs. */
+  /** What the page gets: the core's frame (`FRAME`), plus the pose fields (`POSE`) when a model runs. */
   layout: FrameLayout;
   pose: PoseModel | undefined;
-  /** [offset, length] of `model_input` in the core's frames. */
-  input: [number, number] | undefined;
   /** A T-pose calibration was applied: before it the segment orientations the model
    * reads are the sensors' own, and its output would be noise. */
   posed: boolean;
 }
 
-/** Acceleration and orientation slots of the model input (the 15 distances may be NaN). */
-const IMU_INPUT_LEN = 72;
+/** The model input's acceleration and orientation slots, in a core frame: a frame needs
+ * them all (the distances may be NaN, not measured). */
+const IMU_INPUT = [MODEL_INPUT.fields.acc_root_frame_mps2, MODEL_INPUT.fields.ori_root_frame_rowmajor3x3].map(
+  (f) => [FRAME.fields.model_input.offset + f.offset, f.len] as const,
+);
 
-export function createPipelineApi(loadModule: () => Promise<CoreModule & Partial<RawStreamModule>>, loadPoseModel?: PoseModelLoader) {
-  let module: Promise<CoreModule & Partial<RawStreamModule>> | undefined;
+export function createPipelineApi(loadModule: () => Promise<CoreModule>, loadPoseModel?: PoseModelLoader) {
+  let module: Promise<CoreModule> | undefined;
   let session: Session | undefined;
   const models = new Map<string, Promise<PoseModel>>();
+  /** Where the avatar's render loop listens for poses, once the page has attached it. */
+  let avatar: MessagePort | undefined;
 
   const loaded = () =>
-    (module ??= loadModule().catch((e: unknown) => {
+    (module ??= loadModule().then(
+      (mod) => {
+        // The TypeScript layout is generated from the core at build time; a wasm build
+        // from another core would put every field in the wrong place.
+        if (mod.layoutJson() !== LAYOUT_JSON) {
+          throw new Error('the frame layout of this wasm build differs from the one the app was built with (web/src/generated/layout.ts): rebuild with `bash scripts/build.sh`');
+        }
+        return mod;
+      },
+    ).catch((e: unknown) => {
       module = undefined; // let a later call retry
       throw new Error(`pipeline: the wasm core failed to load: ${e instanceof Error ? e.message : String(e)}`);
     }));
-  const rawStreamModule = async (): Promise<RawStreamModule> => {
-    const mod = await loaded();
-    if (!mod.parseRawStream || !mod.encodeRawStream) throw new Error('pipeline: this wasm build has no raw-stream codec');
-    return mod as RawStreamModule;
-  };
 
   const open = (): Session => {
     if (!session) throw new Error('pipeline: not open (call open first)');
@@ -80,10 +103,11 @@ export function createPipelineApi(loadModule: () => Promise<CoreModule & Partial
   /** Runs the model over the core's frames; returns frames in the page's layout. */
   const runPose = async (s: Session, core: Float32Array, count: number): Promise<{ frames: Float32Array; posed: number }> => {
     const pose = s.pose!;
-    const inStride = s.coreLayout.stride;
+    const inStride = FRAME.stride;
     const outStride = s.layout.stride;
     const out = new Float32Array(count * outStride);
-    const [inputAt, inputLen] = s.input!;
+    const inputAt = FRAME.fields.model_input.offset;
+    const inputLen = MODEL_INPUT.stride;
     const inputs = new Float32Array(count * inputLen);
     let posed = 0;
     let run = 0; // frames gathered for the next model call (consecutive posable frames)
@@ -100,7 +124,7 @@ export function createPipelineApi(loadModule: () => Promise<CoreModule & Partial
       // Before the T-pose there is nothing to pose; a frame with a stale node has no
       // orientation to give (the model would carry NaN in its state for good). Such
       // frames get no pose (NaN: the avatar holds its last one) and split the calls.
-      if (!s.posed || !input.subarray(0, IMU_INPUT_LEN).every(Number.isFinite)) {
+      if (!s.posed || !IMU_INPUT.every(([at, len]) => frame.subarray(at, at + len).every(Number.isFinite))) {
         if (run > 0) await flush();
         out.fill(Number.NaN, k * outStride + inStride, (k + 1) * outStride);
         continue;
@@ -121,46 +145,45 @@ export function createPipelineApi(loadModule: () => Promise<CoreModule & Partial
       const mod = await loaded();
       session?.core.free();
       session = undefined;
-      const { core, layout, kind } = createCore(mod, JSON.stringify(config));
-      const input = layoutRange(layout, 'model_input');
+      const core = new mod.Pipeline(JSON.stringify(config));
       let pose: PoseModel | undefined;
       let poseError: string | undefined;
       if (options.poseModelUrl) {
-        if (!input) poseError = 'the core emits no model input';
-        else {
-          try {
-            pose = await poseModel(options.poseModelUrl);
-            pose.reset();
-          } catch (e) {
-            poseError = e instanceof Error ? e.message : String(e);
-          }
+        try {
+          pose = await poseModel(options.poseModelUrl);
+          pose.reset();
+        } catch (e) {
+          poseError = e instanceof Error ? e.message : String(e);
         }
       }
-      session = { core, coreLayout: layout, layout: pose ? withPoseFields(layout) : layout, pose, input, posed: false };
+      session = { core, layout: pose ? withPoseFields(CORE_FRAME_LAYOUT) : CORE_FRAME_LAYOUT, pose, posed: false };
+      const s = pose?.sidecar;
       return {
         layout: session.layout,
-        coreKind: kind,
+        coreKind: 'pipeline',
         protocolVersion: mod.protocolVersion(),
-        poseModel: pose ? { name: pose.sidecar.model, params: pose.sidecar.params, licence: pose.sidecar.licence } : undefined,
+        poseModel: s ? { name: s.model, params: s.params, licence: s.licence, pelvis_rest_m: s.pelvis_rest_m } : undefined,
         poseModelError: poseError,
       };
     },
 
     /** Pushes a batch of notifications, then emits every frame due by `nowMs` (with its
-     * pose when a model runs). */
+     * pose when a model runs); the posed frames' poses also go to the avatar's port. */
     async step(batch: NotificationBatch, nowMs: number, wantStats: boolean): Promise<StepResult> {
       const s = open();
       const t0 = performance.now();
       const { core } = s;
-      if (core.pushMany) {
-        if (batch.lengths.length > 0) core.pushMany(batch.bytes, batch.lengths, batch.timesMs);
-      } else forEachInBatch(batch, (bytes, t) => core.push(bytes, t));
+      if (batch.lengths.length > 0) core.pushMany(batch.bytes, batch.lengths, batch.timesMs);
       const ready = core.poll(nowMs);
       let frames = ready > 0 ? core.takeFrames() : new Float32Array(0);
-      const count = frames.length / s.coreLayout.stride;
+      const count = frames.length / FRAME.stride;
       const t1 = performance.now();
       let posedFrames = 0;
       if (s.pose && count > 0) ({ frames, posed: posedFrames } = await runPose(s, frames, count));
+      if (avatar && posedFrames > 0) {
+        const poses = packPoses(s.layout, frames, count, s.pose!.sidecar.pelvis_rest_m);
+        if (poses) avatar.postMessage(poses, [poses.poses.buffer, poses.timesS.buffer]);
+      }
       const t2 = performance.now();
       const stats = wantStats ? (JSON.parse(core.statsJson(nowMs)) as PipelineStats) : undefined;
       const { timeOrigin } = performance;
@@ -182,15 +205,22 @@ export function createPipelineApi(loadModule: () => Promise<CoreModule & Partial
       return r;
     },
 
+    /** Posts every step's poses to `port` from now on (the avatar's render loop holds
+     * the other end); replaces the previous port. */
+    attachAvatar(port: MessagePort): void {
+      avatar?.close();
+      avatar = port;
+    },
+
     /** Reads a raw stream file with the core's reader (independent of any session).
      * Throws `RawStreamError` (code `raw_stream`) naming what is wrong and where. */
     async parseRawStream(file: Uint8Array, allowTruncated: boolean): Promise<PackedRawRecords> {
-      return parseRawStreamWith(await rawStreamModule(), file, allowTruncated);
+      return parseRawStreamWith(await loaded(), file, allowTruncated);
     },
 
     /** Writes records as a raw stream file with the core's writer. */
     async encodeRawStream(records: PackedRawRecords): Promise<Uint8Array> {
-      return encodeRawStreamWith(await rawStreamModule(), records);
+      return encodeRawStreamWith(await loaded(), records);
     },
 
     close(): void {

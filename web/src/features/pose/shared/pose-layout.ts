@@ -1,31 +1,22 @@
 // What the pose model adds to every pipeline frame, and the sidecar JSON that describes
 // a shipped model (written by `python -m train.export`, public/models/<model>.json).
-import type { FrameLayout } from '../../live-capture/shared/pipeline-config';
+// The layouts come from the core (generated/layout.ts); the sidecar is checked against
+// them when the model loads, so a model exported for another layout never runs.
+import { JOINTS, MODEL_INPUT, PAIRS, POSE, SENSORS } from '../../../generated/layout';
+import { layoutEntries, type FrameLayout } from '../../live-capture/shared/pipeline-config';
 
-/** Quantities the worker appends to each frame when a pose model runs, with their lengths. */
-export const POSE_FIELDS = [
-  /** Local rotations of the 24 SMPL joints (viewer/shared/smpl.ts order), w x y z,
-   * relative to the T-pose rest; the root's is the pelvis orientation in the world (y up). */
-  ['pose_wxyz', 24 * 4],
-  /** Pelvis position in the world, m, y up (the model's integrated translation plus the
-   * standing pelvis height, so the body starts on the floor at the origin). */
-  ['root_m', 3],
-  /** Left, right foot contact probability. */
-  ['contact_prob', 2],
-] as const;
+export type PoseField = keyof typeof POSE.fields;
 
-export type PoseField = (typeof POSE_FIELDS)[number][0];
-
-/** `layout` with the pose quantities appended after its own `stride` floats. */
+/** `layout` with the pose quantities (`POSE`, the ONNX outputs' names) appended after its own `stride` floats. */
 export function withPoseFields(layout: FrameLayout): FrameLayout {
-  const out: FrameLayout = { ...layout };
-  let at = layout.stride;
-  for (const [name, len] of POSE_FIELDS) {
-    out[name] = [at, len];
-    at += len;
-  }
-  out.stride = at;
-  return out;
+  return { ...layout, ...layoutEntries(POSE, layout.stride), stride: layout.stride + POSE.stride };
+}
+
+/** A layout entry of the sidecar's `input.layout`. */
+export interface SidecarField {
+  name: string;
+  offset: number;
+  len: number;
 }
 
 /** The parts of the export sidecar (`train/export.py: sidecar`) the worker reads. */
@@ -33,9 +24,9 @@ export interface PoseModelSidecar {
   format: string;
   model: string;
   fps: number;
-  input: { name: string; shape: [1, 'frames', number] };
+  input: { name: string; shape: [1, 'frames', number]; layout: SidecarField[]; sensors: string[]; pairs: [number, number][] };
   state: { name: string; shape: number[]; output: string; init: 'zeros' }[];
-  outputs: { name: string; shape: number[] }[];
+  outputs: { name: string; shape: (number | string)[] }[];
   joints: string[];
   params: number;
   licence: string;
@@ -45,20 +36,41 @@ export interface PoseModelSidecar {
 
 export const SIDECAR_FORMAT = 'uip-pose-onnx/1';
 
-/** Throws with what is wrong when `json` is not a sidecar this app can run. */
+const same = (a: readonly unknown[], b: readonly unknown[]) => a.length === b.length && a.every((x, i) => x === b[i]);
+
+/** Throws with what is wrong when `json` is not a sidecar this app can run: another
+ * format, or an input or output layout that differs from the core's (`MODEL_INPUT`,
+ * `POSE`, sensor, pair and joint order). */
 export function checkSidecar(json: unknown, url: string): PoseModelSidecar {
   const s = json as Partial<PoseModelSidecar>;
-  const fail = (what: string) => {
+  const fail = (what: string): never => {
     throw new Error(`pose model ${url}: ${what}`);
   };
   if (!s || typeof s !== 'object') fail('the sidecar is not a JSON object');
   if (s.format !== SIDECAR_FORMAT) fail(`format ${JSON.stringify(s.format)}, expected ${SIDECAR_FORMAT}`);
-  if (!s.input || s.input.shape?.[1] !== 'frames' || s.input.shape?.[2] !== 87) fail('input is not (1, frames, 87): an export older than the multi-frame step');
-  if (!Array.isArray(s.state) || s.state.some((x) => !x.name || !x.output || !Array.isArray(x.shape))) fail('bad state list');
-  for (const name of ['pose_local_wxyz', 'root_pos_m', 'contact_prob']) {
-    if (!s.outputs?.some((o) => o.name === name)) fail(`no output ${name}`);
+  const input = s.input;
+  if (!input || input.shape?.[1] !== 'frames') fail('input is not (1, frames, n): an export older than the multi-frame step');
+  if (input!.shape[2] !== MODEL_INPUT.stride) fail(`input has ${input!.shape[2]} values per frame, the core's model input ${MODEL_INPUT.stride}`);
+  if (!Array.isArray(input!.layout)) fail('input.layout is missing: the sidecar does not say what its input values are');
+  const core = Object.entries(MODEL_INPUT.fields).map(([name, f]) => ({ name, offset: f.offset, len: f.len }));
+  const theirs = input!.layout.map((f) => ({ name: f?.name, offset: f?.offset, len: f?.len }));
+  const show = (l: { name: unknown; offset: unknown; len: unknown }[]) => l.map((f) => `${String(f.name)} [${String(f.offset)}, ${String(f.len)}]`).join(', ');
+  if (show(theirs) !== show(core)) {
+    fail(`input layout ${show(theirs)} differs from the core's model input ${show(core)} (export the model again from this core)`);
   }
-  if (s.joints?.length !== 24) fail('not 24 joints');
-  if (!Array.isArray(s.pelvis_rest_m) || s.pelvis_rest_m.length !== 3) fail('no pelvis_rest_m');
+  if (!Array.isArray(input!.sensors) || !same(input!.sensors, SENSORS)) fail(`input sensors ${JSON.stringify(input!.sensors)}, the core's ${JSON.stringify(SENSORS)}`);
+  const pairNames = Array.isArray(input!.pairs) ? input!.pairs.map((p) => (Array.isArray(p) ? p.map((i) => input!.sensors[i]).join('-') : '?')) : [];
+  const corePairs = PAIRS.map((p) => p.join('-'));
+  if (!same(pairNames, corePairs)) fail(`input pairs ${pairNames.join(', ')}, the core's ${corePairs.join(', ')}`);
+  if (!Array.isArray(s.state) || s.state.some((x) => !x.name || !x.output || !Array.isArray(x.shape))) fail('bad state list');
+  for (const [name, f] of Object.entries(POSE.fields)) {
+    const out = s.outputs?.find((o) => o.name === name);
+    if (!out || !Array.isArray(out.shape)) fail(`no output ${name}`);
+    // (1, frames, ...): the values per frame are the product of the rest.
+    const per = out!.shape.slice(2).reduce<number>((a, d) => a * (typeof d === 'number' ? d : Number.NaN), 1);
+    if (out!.shape[1] !== 'frames' || per !== f.len) fail(`output ${name} has shape ${JSON.stringify(out!.shape)}, the core's pose layout ${f.len} values per frame`);
+  }
+  if (!Array.isArray(s.joints) || !same(s.joints, JOINTS)) fail(`joints ${JSON.stringify(s.joints)}, the core's ${JSON.stringify(JOINTS)}`);
+  if (!Array.isArray(s.pelvis_rest_m) || s.pelvis_rest_m.length !== 3 || !s.pelvis_rest_m.every(Number.isFinite)) fail('no pelvis_rest_m');
   return s as PoseModelSidecar;
 }

@@ -4,14 +4,13 @@
 // No DOM. The caller passes the onnxruntime module in, so the worker entry decides how
 // onnxruntime finds its wasm (served from this origin) and tests can use Node's build.
 import type * as Ort from 'onnxruntime-web';
+import { MODEL_INPUT, POSE } from '../../../generated/layout';
 import { checkSidecar, type PoseModelSidecar } from '../shared/pose-layout';
 
 export type OrtModule = typeof Ort;
 
-/** Floats one frame's pose takes: pose_wxyz (96), root_m (3), contact_prob (2). */
-export const POSE_STEP_FLOATS = 96 + 3 + 2;
-/** Model input values per frame. */
-const INPUT_LEN = 87;
+/** The pose fields in output order, each filled from the ONNX output of its name. */
+const POSE_FIELDS = Object.entries(POSE.fields);
 
 export class PoseModel {
   readonly sidecar: PoseModelSidecar;
@@ -45,6 +44,8 @@ export class PoseModel {
     const session = await ort.InferenceSession.create(onnx, { executionProviders: ['wasm'], graphOptimizationLevel: 'all' });
     const missing = [sidecar.input.name, ...sidecar.state.map((s) => s.name)].filter((n) => !session.inputNames.includes(n));
     if (missing.length) throw new Error(`pose model: the ONNX file lacks inputs ${missing.join(', ')}`);
+    const noOutput = [...POSE_FIELDS.map(([name]) => name), ...sidecar.state.map((s) => s.output)].filter((n) => !session.outputNames.includes(n));
+    if (noOutput.length) throw new Error(`pose model: the ONNX file lacks outputs ${noOutput.join(', ')}`);
     return new PoseModel(ort, session, sidecar);
   }
 
@@ -56,27 +57,19 @@ export class PoseModel {
   }
 
   /**
-   * Runs `n` consecutive frames (`inputs`: n × 87 values, NaN = a distance not measured)
-   * and writes POSE_STEP_FLOATS values per frame into `out`: frame k at
-   * `offset + k * stride`. Frames must come in order, one per model frame (60 Hz).
+   * Runs `n` consecutive frames (`inputs`: n × `MODEL_INPUT.stride` values, NaN = a
+   * distance not measured) and writes one pose (`POSE` layout, the outputs as the model
+   * gives them) per frame into `out`: frame k at `offset + k * stride`. Frames must come
+   * in order, one per model frame (60 Hz).
    */
   async run(inputs: Float32Array, n: number, out: Float32Array, offset: number, stride: number): Promise<void> {
     if (n === 0) return;
-    const input = new this.#ort.Tensor('float32', inputs.subarray(0, n * INPUT_LEN), [1, n, INPUT_LEN]);
+    const input = new this.#ort.Tensor('float32', inputs.subarray(0, n * MODEL_INPUT.stride), [1, n, MODEL_INPUT.stride]);
     const result = await this.#session.run({ [this.sidecar.input.name]: input, ...this.#state });
     for (const s of this.sidecar.state) this.#state[s.name] = result[s.output]!;
-    const pose = result.pose_local_wxyz!.data as Float32Array;
-    const root = result.root_pos_m!.data as Float32Array;
-    const contact = result.contact_prob!.data as Float32Array;
-    const rest = this.sidecar.pelvis_rest_m;
-    for (let k = 0; k < n; k++) {
-      const at = offset + k * stride;
-      out.set(pose.subarray(96 * k, 96 * k + 96), at);
-      out[at + 96] = root[3 * k]! + rest[0];
-      out[at + 97] = root[3 * k + 1]! + rest[1];
-      out[at + 98] = root[3 * k + 2]! + rest[2];
-      out[at + 99] = contact[2 * k]!;
-      out[at + 100] = contact[2 * k + 1]!;
+    for (const [name, f] of POSE_FIELDS) {
+      const data = result[name]!.data as Float32Array;
+      for (let k = 0; k < n; k++) out.set(data.subarray(f.len * k, f.len * (k + 1)), offset + k * stride + f.offset);
     }
   }
 

@@ -4,6 +4,7 @@ import { RECORDING_EXTENSION, RECORDING_MIME } from '../shared/recording-file';
 import { writeBvh } from '../shared/bvh';
 import { packetsCsv, signalsCsv } from '../shared/csv';
 import { writeSmplNpz } from '../shared/npz';
+import { pelvisRestOf } from '../shared/legacy-names';
 import { poseFrames } from '../shared/pose-frames';
 import { writeAvatarGlb } from './glb-export';
 import type { Library, LoadedRecording } from './library';
@@ -19,16 +20,17 @@ export function fileStem(name: string): string {
 export async function exportRecording(rec: LoadedRecording, format: ExportFormat, library: Library, avatarUrl: string): Promise<File> {
   const stem = fileStem(rec.manifest.name);
   const layout = rec.manifest.frames.layout;
+  const poses = () => poseFrames(layout, rec.frames, pelvisRestOf(rec.manifest));
   const file = (parts: BlobPart, ext: string, type: string) => new File([parts], `${stem}${ext}`, { type });
   switch (format) {
     case 'uiprec':
       return file((await library.file(rec)) as BlobPart, RECORDING_EXTENSION, RECORDING_MIME);
     case 'bvh':
-      return file(writeBvh(poseFrames(layout, rec.frames), rec.manifest.body_height_m), '.bvh', 'text/plain');
+      return file(writeBvh(poses(), rec.manifest.body_height_m), '.bvh', 'text/plain');
     case 'glb':
-      return file((await writeAvatarGlb(poseFrames(layout, rec.frames), avatarUrl, stem)) as BlobPart, '.glb', 'model/gltf-binary');
+      return file((await writeAvatarGlb(poses(), avatarUrl, stem)) as BlobPart, '.glb', 'model/gltf-binary');
     case 'npz':
-      return file(writeSmplNpz(poseFrames(layout, rec.frames)) as BlobPart, '.npz', 'application/zip');
+      return file(writeSmplNpz(poses()) as BlobPart, '.npz', 'application/zip');
     case 'csv':
       return file(signalsCsv(layout, rec.frames), '.signals.csv', 'text/csv');
     case 'packets-csv':

@@ -5,7 +5,7 @@ import * as THREE from 'three';
 import { GLTFExporter } from 'three/examples/jsm/exporters/GLTFExporter.js';
 import { GLTFLoader } from 'three/examples/jsm/loaders/GLTFLoader.js';
 import { SMPL_JOINTS } from '../../viewer/shared/smpl';
-import type { PoseFrames } from '../shared/pose-frames';
+import { ROT_LEN, type PoseFrames } from '../shared/pose-frames';
 
 export async function writeAvatarGlb(pose: PoseFrames, avatarUrl: string, name = 'recording'): Promise<Uint8Array> {
   const gltf = await new GLTFLoader().loadAsync(avatarUrl);
@@ -20,7 +20,7 @@ export async function writeAvatarGlb(pose: PoseFrames, avatarUrl: string, name =
     if (!bones.has(joint)) throw new Error(`${avatarUrl}: no bone ${joint}`);
     const q = new Float32Array(pose.count * 4);
     for (let f = 0; f < pose.count; f++) {
-      const s = f * 96 + j * 4;
+      const s = f * ROT_LEN + j * 4;
       q.set([pose.rotWxyz[s + 1]!, pose.rotWxyz[s + 2]!, pose.rotWxyz[s + 3]!, pose.rotWxyz[s]!], f * 4);
     }
     tracks.push(new THREE.QuaternionKeyframeTrack(`${joint}.quaternion`, times, q));

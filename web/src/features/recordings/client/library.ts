@@ -4,6 +4,7 @@
 // wrong), rename, delete, recover.
 import type { PipelineBridge } from '../../../client/worker-bridge';
 import { concatPacked, type PackedRawRecords } from '../../live-capture/shared/raw-stream';
+import { withCurrentNames } from '../shared/legacy-names';
 import { readRecordingFile, writeRecordingFile, type RecordingManifest } from '../shared/recording-file';
 import type { RecordingStore, SessionEntry } from './recording-store';
 
@@ -14,6 +15,13 @@ export interface LoadedRecording {
   frames: Float32Array;
   /** Opened from a URL or a file without storing it. */
   readOnly?: boolean;
+}
+
+/** `rec` with its frames under today's field names (recordings from before the rename). */
+function current(rec: LoadedRecording): LoadedRecording {
+  const { layout, frames } = withCurrentNames(rec.manifest.frames.layout, rec.frames);
+  if (frames === rec.frames && layout === rec.manifest.frames.layout) return rec;
+  return { ...rec, manifest: { ...rec.manifest, frames: { ...rec.manifest.frames, layout } }, frames };
 }
 
 /** Records per stored chunk when importing (about 5 s of a six-node capture). */
@@ -33,7 +41,7 @@ export class Library {
     const frames = new Float32Array(chunks.reduce((n, c) => n + c.frames.length, 0));
     let o = 0;
     for (const c of chunks) (frames.set(c.frames, o), (o += c.frames.length));
-    return { manifest: entry.manifest, raw, frames };
+    return current({ manifest: entry.manifest, raw, frames });
   }
 
   /** The `.uiprec` file of a recording. */
@@ -56,7 +64,7 @@ export class Library {
     if (raw.lengths.length !== contents.manifest.raw.notifications) {
       throw new Error(`recording file: raw.uipraw holds ${raw.lengths.length} notifications, the manifest says ${contents.manifest.raw.notifications}`);
     }
-    return { manifest: contents.manifest, raw, frames: contents.frames };
+    return current({ manifest: contents.manifest, raw, frames: contents.frames });
   }
 
   /** Opens a file and stores it as a new session of the library (a fresh id). */

@@ -5,7 +5,7 @@ import { h, setText } from '../../../commons/dom';
 import { t } from '../../../i18n';
 import type { AvatarScene } from '../../viewer/render/avatar-scene';
 import { sceneInElement } from '../../viewer/client/scene-in-element';
-import type { PoseFrames } from '../shared/pose-frames';
+import { ROOT_LEN, ROT_LEN, type PoseFrames } from '../shared/pose-frames';
 
 /** Index of the last frame of `p` at or before `s` (seconds on its clock). */
 function frameAt(p: PoseFrames, s: number): number {
@@ -47,7 +47,7 @@ export class PoseCompareView {
         const scene = this.#scenes[i];
         if (!scene?.bones.length) return;
         const k = frameAt(side.poses, t0 + position - side.offsetS);
-        scene.setPose(side.poses.rotWxyz, 96 * k, side.poses.rootM, 3 * k);
+        scene.setPose(side.poses.rotWxyz, ROT_LEN * k, side.poses.rootM, ROOT_LEN * k);
         scene.render();
       });
       seek.value = String(position);

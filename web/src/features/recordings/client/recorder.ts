@@ -101,7 +101,7 @@ export class Recorder {
         duration_s: 0,
         app: { name: APP_NAME, version: APP_VERSION },
         core: { kind: opened.coreKind, protocol_version: opened.protocolVersion },
-        model: opened.poseModel ? { name: opened.poseModel.name, params: opened.poseModel.params, licence: opened.poseModel.licence } : null,
+        model: opened.poseModel ? { ...opened.poseModel } : null,
         source: session.kind,
         body_height_m: config.body_height_m,
         pipeline_config: { ...config },

@@ -8,6 +8,7 @@ import type { CaptureSession } from '../../live-capture/client/capture-session';
 import { maybeGunzip } from '../../live-capture/client/demo-transport';
 import { timeOffset, type FrameLayout, type OpenOptions } from '../../live-capture/shared/pipeline-config';
 import type { FramesEvent } from '../../live-capture/client/capture-session';
+import { pelvisRestOf } from '../shared/legacy-names';
 import { hasPose, poseFrames } from '../shared/pose-frames';
 import { RECORDING_EXTENSION } from '../shared/recording-file';
 import { PoseCompareView } from './pose-compare';
@@ -317,7 +318,7 @@ export class RecordingsPanel {
       const f = frameAt(position);
       if (f > shown) {
         const from = Math.max(shown + 1, f - 600);
-        this.#d.showFrames({ frames: rec.frames.subarray(from * stride, (f + 1) * stride), count: f + 1 - from, layout });
+        this.#d.showFrames({ frames: rec.frames.subarray(from * stride, (f + 1) * stride), count: f + 1 - from, layout, pelvisRestM: pelvisRestOf(rec.manifest) });
       }
       shown = f;
       seek.value = String(position);
@@ -401,8 +402,8 @@ export class RecordingsPanel {
       try {
         this.#poseCompare = new PoseCompareView(
           [
-            { label: t('rec-compare-recorded-pose'), poses: poseFrames(recordedLayout, rec.frames), offsetS: -rec.manifest.session_offset_ms / 1000 },
-            { label: t('rec-compare-now-pose'), poses: poseFrames(result.layout, result.frames), offsetS: 0 },
+            { label: t('rec-compare-recorded-pose'), poses: poseFrames(recordedLayout, rec.frames, pelvisRestOf(rec.manifest)), offsetS: -rec.manifest.session_offset_ms / 1000 },
+            { label: t('rec-compare-now-pose'), poses: poseFrames(result.layout, result.frames, result.pelvisRestM), offsetS: 0 },
           ],
           this.#d.avatarUrl,
         );

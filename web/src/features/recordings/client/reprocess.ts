@@ -24,6 +24,8 @@ export interface ReprocessResult {
   /** Recording length over wall time. */
   speedX: number;
   coreKind: string;
+  /** The pose model's pelvis rest (the world pelvis is `root_pos_m` plus this); zero without a model. */
+  pelvisRestM: readonly number[];
 }
 
 /** Notifications per step: big enough that the worker crossing costs nothing. */
@@ -97,6 +99,7 @@ export async function reprocess(
     elapsedMs,
     speedX: durationMs / Math.max(elapsedMs, 1e-3),
     coreKind: opened.coreKind,
+    pelvisRestM: opened.poseModel?.pelvis_rest_m ?? [0, 0, 0],
   };
 }
 

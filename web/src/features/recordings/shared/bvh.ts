@@ -5,7 +5,7 @@
 // Xposition Yposition Zposition in metres, y up (Blender imports it at scale 1).
 import body from '../../../../../core-rs/crates/uip-body/data/body.json';
 import { SMPL_JOINTS, SMPL_PARENTS } from '../../viewer/shared/smpl';
-import type { PoseFrames } from './pose-frames';
+import { ROT_LEN, type PoseFrames } from './pose-frames';
 
 /** Rest offset of each joint from its parent, metres, for a body of `heightM`. */
 export function canonicalOffsets(heightM = body.reference_height_m): [number, number, number][] {
@@ -62,7 +62,7 @@ export function writeBvh(pose: PoseFrames, heightM?: number): string {
   for (let f = 0; f < pose.count; f++) {
     const row: number[] = [pose.rootM[f * 3]!, pose.rootM[f * 3 + 1]!, pose.rootM[f * 3 + 2]!];
     for (const j of order) {
-      const q = f * 96 + j * 4;
+      const q = f * ROT_LEN + j * 4;
       row.push(...quatToZxyDegrees(pose.rotWxyz[q]!, pose.rotWxyz[q + 1]!, pose.rotWxyz[q + 2]!, pose.rotWxyz[q + 3]!));
     }
     lines.push(row.map(fmt).join(' '));

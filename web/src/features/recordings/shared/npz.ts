@@ -1,4 +1,4 @@
-// SMPL-style `.npz` in AMASS's key names: `poses` (N × 72, axis-angle, SMPL joint
+// SMPL-style `.npz` in AMASS's key names: `poses` (N × 3 per joint, axis-angle, SMPL joint
 // order), `trans` (N × 3, m), `betas` (16 zeros: the canonical body is not an SMPL
 // shape), `gender` ("neutral"), `mocap_framerate`. AMASS is z up: the y-up world is
 // turned by +90° about x (y → z), applied to the root rotation and the translation, so
@@ -6,7 +6,11 @@
 // pelvis position (the canonical body has no SMPL shape to subtract a joint offset for).
 // `.npy` entries are version 1.0, little-endian float64; the zip is stored (no deflate).
 import { zipSync } from 'fflate';
-import type { PoseFrames } from './pose-frames';
+import { JOINTS } from '../../../generated/layout';
+import { ROT_LEN, type PoseFrames } from './pose-frames';
+
+/** Axis-angle values per frame of `poses` (3 per joint). */
+const AXIS_ANGLE_LEN = 3 * JOINTS.length;
 
 function npy(descr: string, shape: number[], data: Uint8Array): Uint8Array {
   const shapeText = shape.length === 1 ? `(${shape[0]},)` : `(${shape.join(', ')})`;
@@ -48,13 +52,13 @@ function mul(a: readonly number[], b: readonly number[]): [number, number, numbe
 
 export function writeSmplNpz(pose: PoseFrames): Uint8Array {
   const n = pose.count;
-  const poses = new Float64Array(n * 72);
+  const poses = new Float64Array(n * AXIS_ANGLE_LEN);
   const trans = new Float64Array(n * 3);
   for (let f = 0; f < n; f++) {
-    for (let j = 0; j < 24; j++) {
-      const q = Array.from(pose.rotWxyz.subarray(f * 96 + j * 4, f * 96 + j * 4 + 4));
+    for (let j = 0; j < JOINTS.length; j++) {
+      const q = Array.from(pose.rotWxyz.subarray(f * ROT_LEN + j * 4, f * ROT_LEN + j * 4 + 4));
       const r = j === 0 ? mul(YUP_TO_ZUP, q) : (q as [number, number, number, number]);
-      poses.set(quatToAxisAngle(...r), f * 72 + j * 3);
+      poses.set(quatToAxisAngle(...r), f * AXIS_ANGLE_LEN + j * 3);
     }
     const [x, y, z] = [pose.rootM[f * 3]!, pose.rootM[f * 3 + 1]!, pose.rootM[f * 3 + 2]!];
     trans.set([x, -z, y], f * 3);
@@ -63,7 +67,7 @@ export function writeSmplNpz(pose: PoseFrames): Uint8Array {
   [...'neutral'].forEach((c, i) => new DataView(gender.buffer).setUint32(i * 4, c.charCodeAt(0), true));
   return zipSync(
     {
-      'poses.npy': npy('<f8', [n, 72], f64(poses)),
+      'poses.npy': npy('<f8', [n, AXIS_ANGLE_LEN], f64(poses)),
       'trans.npy': npy('<f8', [n, 3], f64(trans)),
       'betas.npy': npy('<f8', [16], f64(new Float64Array(16))),
       'gender.npy': npy('<U7', [], gender),

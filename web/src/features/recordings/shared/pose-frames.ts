@@ -1,8 +1,14 @@
 // The pose a recording's frames carry, read by name through the frame layout:
-// `pose_wxyz` (24 SMPL joints' local rotations relative to the T-pose rest, w x y z) and
-// `root_m` (pelvis world position, metres, y up), as ViewerClipFrame has them.
+// `pose_local_wxyz` (the SMPL joints' local rotations relative to the T-pose rest, w x y
+// z) and `root_pos_m` (the model's pelvis position, m, y up; plus the model's
+// `pelvis_rest_m` it is the pelvis in the world, as ViewerClipFrame has it).
+import { JOINTS, POSE } from '../../../generated/layout';
 import { layoutRange, timeOffset, type FrameLayout } from '../../live-capture/shared/pipeline-config';
-import { SMPL_JOINTS } from '../../viewer/shared/smpl';
+
+/** Values per frame of `PoseFrames.rotWxyz` (4 per joint). */
+export const ROT_LEN = POSE.fields.pose_local_wxyz.len;
+/** Values per frame of `PoseFrames.rootM`. */
+export const ROOT_LEN = POSE.fields.root_pos_m.len;
 
 export interface PoseFrames {
   count: number;
@@ -10,30 +16,31 @@ export interface PoseFrames {
   fps: number;
   /** Frame times, s (the recording's frame clock). */
   timesS: Float64Array;
-  /** count × 24 × 4, w x y z, unit. */
+  /** count × `ROT_LEN` (a w x y z unit quaternion per joint, `JOINTS` order). */
   rotWxyz: Float64Array;
-  /** count × 3, metres. */
+  /** count × `ROOT_LEN`: the pelvis in the world, m, y up. */
   rootM: Float64Array;
 }
 
 export class NoPoseError extends Error {
   constructor() {
-    super('this recording has no pose (its frames carry no pose_wxyz/root_m: it was captured without the pose model)');
+    super('this recording has no pose (its frames carry no pose_local_wxyz/root_pos_m: it was captured without the pose model)');
     this.name = 'NoPoseError';
   }
 }
 
 export function hasPose(layout: FrameLayout): boolean {
-  const r = layoutRange(layout, 'pose_wxyz');
-  const t = layoutRange(layout, 'root_m');
-  return !!r && r[1] === SMPL_JOINTS.length * 4 && !!t && t[1] === 3;
+  const r = layoutRange(layout, 'pose_local_wxyz');
+  const t = layoutRange(layout, 'root_pos_m');
+  return !!r && r[1] === ROT_LEN && !!t && t[1] === ROOT_LEN;
 }
 
-/** Reads the pose of every frame; rotations are renormalised (float32 storage). */
-export function poseFrames(layout: FrameLayout, frames: Float32Array): PoseFrames {
+/** Reads the pose of every frame, the pelvis in the world (`root_pos_m` plus
+ * `pelvisRestM`); rotations are renormalised (float32 storage). */
+export function poseFrames(layout: FrameLayout, frames: Float32Array, pelvisRestM: readonly number[]): PoseFrames {
   if (!hasPose(layout)) throw new NoPoseError();
-  const [ro] = layoutRange(layout, 'pose_wxyz')!;
-  const [to] = layoutRange(layout, 'root_m')!;
+  const [ro] = layoutRange(layout, 'pose_local_wxyz')!;
+  const [to] = layoutRange(layout, 'root_pos_m')!;
   const stride = layout.stride;
   const all = Math.floor(frames.length / stride);
   // Frames without a pose (NaN: before the T-pose calibration, or a node stale) are not
@@ -46,20 +53,20 @@ export function poseFrames(layout: FrameLayout, frames: Float32Array): PoseFrame
     count,
     fps: 60,
     timesS: new Float64Array(count),
-    rotWxyz: new Float64Array(count * 96),
-    rootM: new Float64Array(count * 3),
+    rotWxyz: new Float64Array(count * ROT_LEN),
+    rootM: new Float64Array(count * ROOT_LEN),
   };
   const tOff = timeOffset(layout);
   posed.forEach((src, f) => {
     const base = src * stride;
     out.timesS[f] = frames[base + tOff]!;
-    for (let j = 0; j < 24; j++) {
+    for (let j = 0; j < JOINTS.length; j++) {
       const q = base + ro + j * 4;
       const [w, x, y, z] = [frames[q]!, frames[q + 1]!, frames[q + 2]!, frames[q + 3]!];
       const n = Math.hypot(w, x, y, z) || 1;
-      out.rotWxyz.set([w / n, x / n, y / n, z / n], f * 96 + j * 4);
+      out.rotWxyz.set([w / n, x / n, y / n, z / n], f * ROT_LEN + j * 4);
     }
-    for (let k = 0; k < 3; k++) out.rootM[f * 3 + k] = frames[base + to + k]!;
+    for (let k = 0; k < ROOT_LEN; k++) out.rootM[f * ROOT_LEN + k] = frames[base + to + k]! + (pelvisRestM[k] ?? 0);
   });
   if (count > 1) {
     const dt = (out.timesS[count - 1]! - out.timesS[0]!) / (count - 1);

@@ -25,23 +25,17 @@ interface Source {
   fallback?: string;
 }
 const QUANTITIES: Record<Quantity, { label: MessageKey; series: string[]; sources: Source[] }> = {
-  // |a| per node, m/s²: sensor frame with gravity (interim core) or gravity-free world frame (pipeline)
+  // |a| per node, m/s²: gravity-free, world frame
   acceleration: {
     label: 'plot-acceleration',
     series: [...NODE_NAMES],
-    sources: [
-      { field: 'acc_mps2', reduce: 'norm3' },
-      { field: 'acc_world_mps2', reduce: 'norm3' },
-    ],
+    sources: [{ field: 'acc_world_mps2', reduce: 'norm3' }],
   },
-  // |ω| per node, rad/s: from the gyro, or from the fused orientations
+  // |ω| per node, rad/s: from the fused orientations
   'angular-rate': {
     label: 'plot-angular-rate',
     series: [...NODE_NAMES],
-    sources: [
-      { field: 'gyr_rads', reduce: 'norm3' },
-      { field: 'quat_world_xyzw', reduce: 'quat-rate' },
-    ],
+    sources: [{ field: 'ori_world_wxyz', reduce: 'quat-rate' }],
   },
   // per pair, m: filtered where the core has it, else the raw range
   distance: {

@@ -1,6 +1,6 @@
 // The statistics the pipeline core reports (`Pipeline.statsJson(nowMs)`, the shape of
-// uip_fusion::report::stats_json), as the status UI reads them. The interim core emits
-// the same shape. Fields the UI does not need may be absent.
+// uip_fusion::report::stats_json), as the status UI reads them. Fields the UI does not
+// need may be absent.
 
 export interface NodeStats {
   name: string;

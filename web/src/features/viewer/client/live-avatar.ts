@@ -1,13 +1,13 @@
 // The live view on the page: a canvas whose drawing runs in the avatar worker
 // (render/avatar-host.ts, through an OffscreenCanvas), so that the page's main thread
-// stays free for the pipeline's answers. This side forwards what the worker cannot see:
-// the stage's size, pointer and wheel events for the orbit camera, and the pose frames of
-// each step; it keeps the loop's figures (poses shown, frame rate) for the debug panel,
+// stays free for the pipeline's answers. Live poses go from the pipeline worker to the
+// avatar's host directly, through the MessagePort `attachPipeline` hands over; this side
+// forwards what the worker cannot see: the stage's size, pointer and wheel events for the
+// orbit camera, and the poses of a recording replayed on the page; it keeps the loop's figures (poses shown, frame rate) for the debug panel,
 // the tests and the bench. Where a browser has no OffscreenCanvas the same host draws on
 // the page.
 import type { FramesEvent } from '../../live-capture/client/capture-session';
-import { layoutRange } from '../../live-capture/shared/pipeline-config';
-import { POSE_STRIDE, type AvatarSample, type FromAvatar, type PointerFields, type StageSize, type ToAvatar } from '../shared/avatar-messages';
+import { packPoses, type AvatarSample, type FromAvatar, type PointerFields, type StageSize, type ToAvatar } from '../shared/avatar-messages';
 import { AvatarHost } from '../render/avatar-host';
 
 const FORWARDED = ['pointerdown', 'pointermove', 'pointerup', 'pointercancel', 'wheel', 'contextmenu'] as const;
@@ -67,26 +67,17 @@ export class LiveAvatar {
     this.#send({ type: 'follow', on });
   }
 
-  /** Sends every frame of a batch that carries a pose to the render loop; frames without one are skipped. */
-  onFrames(e: FramesEvent): void {
-    const rot = layoutRange(e.layout, 'pose_wxyz');
-    const root = layoutRange(e.layout, 'root_m');
-    const time = layoutRange(e.layout, 'time_s')?.[0] ?? (typeof e.layout.time_s === 'number' ? e.layout.time_s : 0);
-    if (!rot || !root) return;
-    const poses = new Float32Array(e.count * POSE_STRIDE);
-    let n = 0;
-    for (let k = 0; k < e.count; k++) {
-      const base = k * e.layout.stride;
-      if (!Number.isFinite(e.frames[base + rot[0]]!) || !Number.isFinite(e.frames[base + root[0]]!)) continue;
-      const at = n * POSE_STRIDE;
-      poses.set(e.frames.subarray(base + rot[0], base + rot[0] + 96), at);
-      poses.set(e.frames.subarray(base + root[0], base + root[0] + 3), at + 96);
-      poses[at + 99] = e.frames[base + time]!;
-      n += 1;
-    }
-    if (n === 0) return;
-    const sent = n === e.count ? poses : poses.slice(0, n * POSE_STRIDE);
-    this.#send({ type: 'poses', poses: sent }, [sent.buffer]);
+  /** From now on the host takes live poses from `port`, whose other end the pipeline
+   * worker posts to (PipelineBridge.connectAvatar). */
+  attachPipeline(port: MessagePort): void {
+    this.#send({ type: 'port', port }, [port]);
+  }
+
+  /** Sends the frames of a batch that carry a pose to the render loop (a recording
+   * replayed on the page; live poses come through the pipeline's port). */
+  showFrames(e: FramesEvent): void {
+    const msg = packPoses(e.layout, e.frames, e.count, e.pelvisRestM ?? [0, 0, 0]);
+    if (msg) this.#send(msg, [msg.poses.buffer, msg.timesS.buffer]);
   }
 
   /** Draws on every animation frame until `stop`. */

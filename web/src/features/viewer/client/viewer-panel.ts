@@ -2,7 +2,7 @@
 // does), and a follow-camera switch. The body is public/avatar/body.glb (CC0).
 import { h, setText } from '../../../commons/dom';
 import { t } from '../../../i18n';
-import type { CaptureSession } from '../../live-capture/client/capture-session';
+import type { PipelineBridge } from '../../../client/worker-bridge';
 import type { OpenResult } from '../../live-capture/shared/pipeline-config';
 import { LiveAvatar } from './live-avatar';
 
@@ -26,8 +26,10 @@ export class ViewerPanel {
     this.avatar.load(glbUrl).catch((e: unknown) => setText(this.#model, t('viewer-avatar-failed', { error: String(e) })));
   }
 
-  attach(session: CaptureSession): void {
-    session.frames.on((e) => this.avatar.onFrames(e));
+  /** Live poses come straight from `bridge`'s worker (a MessagePort, set up again
+   * whenever the bridge starts a worker). */
+  attach(bridge: Pick<PipelineBridge, 'connectAvatar'>): void {
+    bridge.connectAvatar((port) => this.avatar.attachPipeline(port));
   }
 
   /** A session opened (model info) or stopped (undefined). */

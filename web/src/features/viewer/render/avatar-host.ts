@@ -1,6 +1,6 @@
 // The live avatar's render loop, in the avatar worker: the scene drawn into the page's
-// canvas through an OffscreenCanvas, posed by the pipeline's frames that the page
-// forwards. Drawing here keeps the page's main thread free: on software GL the browser
+// canvas through an OffscreenCanvas, posed by the pipeline worker's poses, which come
+// straight from that worker through a MessagePort (no hop through the page). Drawing here keeps the page's main thread free: on software GL the browser
 // reads every drawn frame back on the thread that drew it, and on the page that held the
 // pipeline's answers in its queue (docs/results/performance.md).
 //
@@ -14,7 +14,8 @@
 // The same host runs on the page where a browser has no OffscreenCanvas (client/live-avatar.ts):
 // nothing here touches the DOM.
 import { AvatarScene, type PointerSource, type Vec3 } from './avatar-scene';
-import { POSE_STRIDE, type AvatarStatus, type FromAvatar, type ToAvatar } from '../shared/avatar-messages';
+import { POSE } from '../../../generated/layout';
+import type { AvatarPoses, AvatarStatus, FromAvatar, ToAvatar } from '../shared/avatar-messages';
 import { ElementProxy } from './element-proxy';
 
 /** Frames the shown pose may lag the newest one before the queue skips ahead (100 ms at 60 Hz). */
@@ -26,6 +27,13 @@ const STATUS_EVERY_MS = 200;
 
 type Post = (message: FromAvatar, transfer?: Transferable[]) => void;
 
+/** A pose waiting to be shown: `POSE.stride` floats, its frame time, the pelvis rest it adds. */
+interface QueuedPose {
+  pose: Float32Array;
+  timeS: number;
+  pelvisRestM: readonly number[];
+}
+
 const nextFrame: (cb: (t: number) => void) => number =
   typeof requestAnimationFrame === 'function' ? (cb) => requestAnimationFrame(cb) : (cb) => setTimeout(() => cb(performance.now()), 16) as unknown as number;
 const cancelFrame: (h: number) => void = typeof cancelAnimationFrame === 'function' ? cancelAnimationFrame : clearTimeout;
@@ -34,8 +42,12 @@ export class AvatarHost {
   #scene: AvatarScene | undefined;
   #proxy: ElementProxy | undefined;
   readonly #post: Post;
-  /** Poses received and not shown yet, `POSE_STRIDE` floats each, oldest first. */
-  readonly #queue: Float32Array[] = [];
+  /** Poses received and not shown yet, oldest first. */
+  readonly #queue: QueuedPose[] = [];
+  /** The pipeline worker's end of the pose channel. */
+  #port: MessagePort | undefined;
+  /** The world pelvis of the pose on show (root_pos_m + pelvis rest). */
+  readonly #root = new Float32Array(POSE.fields.root_pos_m.len);
   #running = false;
   #raf = 0;
   #generation = 0;
@@ -75,8 +87,14 @@ export class AvatarHost {
         this.#proxy?.dispatchPointer(msg.event);
         break;
       case 'poses':
-        for (let k = 0; k + POSE_STRIDE <= msg.poses.length; k += POSE_STRIDE) this.#queue.push(msg.poses.subarray(k, k + POSE_STRIDE));
-        if (this.#queue.length > MAX_QUEUED) this.#queue.splice(0, this.#queue.length - MAX_QUEUED);
+        this.#enqueue(msg);
+        break;
+      case 'port':
+        this.#port?.close();
+        this.#port = msg.port;
+        this.#port.onmessage = (e: MessageEvent<AvatarPoses>) => {
+          if (e.data?.type === 'poses') this.#enqueue(e.data);
+        };
         break;
       case 'start':
         this.#start();
@@ -100,6 +118,13 @@ export class AvatarHost {
     }
   }
 
+  #enqueue(msg: AvatarPoses): void {
+    for (let k = 0; (k + 1) * POSE.stride <= msg.poses.length; k++) {
+      this.#queue.push({ pose: msg.poses.subarray(k * POSE.stride, (k + 1) * POSE.stride), timeS: msg.timesS[k]!, pelvisRestM: msg.pelvisRestM });
+    }
+    if (this.#queue.length > MAX_QUEUED) this.#queue.splice(0, this.#queue.length - MAX_QUEUED);
+  }
+
   #start(): void {
     if (this.#running) return;
     this.#running = true;
@@ -109,8 +134,10 @@ export class AvatarHost {
       const next = this.#queue.shift();
       const scene = this.#scene;
       if (next && scene && scene.bones.length > 0) {
-        scene.setPose(next, 0, next, 96);
-        this.#drawnTimeS = next[99]!;
+        const root = POSE.fields.root_pos_m.offset;
+        for (let k = 0; k < this.#root.length; k++) this.#root[k] = next.pose[root + k]! + (next.pelvisRestM[k] ?? 0);
+        scene.setPose(next.pose, POSE.fields.pose_local_wxyz.offset, this.#root);
+        this.#drawnTimeS = next.timeS;
         this.#poses += 1;
       }
       scene?.render();

@@ -1,11 +1,10 @@
 // The SMPL kinematic tree the avatar (public/avatar/body.glb, 24 SMPL-named joints) and
 // the model's pose output use. Facts from the SMPL model layout (reference.md); no SMPL
 // data ships with the app.
+import { JOINTS } from '../../../generated/layout';
 
-export const SMPL_JOINTS = [
-  'pelvis', 'l_hip', 'r_hip', 'spine1', 'l_knee', 'r_knee', 'spine2', 'l_ankle', 'r_ankle', 'spine3', 'l_foot', 'r_foot',
-  'neck', 'l_collar', 'r_collar', 'head', 'l_shoulder', 'r_shoulder', 'l_elbow', 'r_elbow', 'l_wrist', 'r_wrist', 'l_hand', 'r_hand',
-] as const;
+/** The joints in the core's order (its layout's `joints`). */
+export const SMPL_JOINTS = JOINTS;
 export type SmplJoint = (typeof SMPL_JOINTS)[number];
 
 /** Parent of each joint (index into SMPL_JOINTS); -1 for the root. */
