@@ -1,5 +1,5 @@
 // What the pipeline worker is opened with, and what it answers.
-import { FRAME } from '../../../generated/layout';
+import { FRAME, PAIRS, SENSORS } from '../../../generated/layout';
 
 /** `new Pipeline(configJson)`. */
 export interface PipelineConfig {
@@ -36,7 +36,14 @@ export function layoutEntries(table: { fields: Record<string, { offset: number; 
 }
 
 /** The core's frames (`Pipeline.takeFrames()`). */
-export const CORE_FRAME_LAYOUT: FrameLayout = { ...layoutEntries(FRAME), stride: FRAME.stride, time_s: [FRAME.fields.time_s.offset, FRAME.fields.time_s.len] };
+export const CORE_FRAME_LAYOUT: FrameLayout = {
+  ...layoutEntries(FRAME),
+  stride: FRAME.stride,
+  time_s: [FRAME.fields.time_s.offset, FRAME.fields.time_s.len],
+  // The order of the per-sensor and per-pair fields (exports label columns with them).
+  sensors: [...SENSORS],
+  pairs: PAIRS.map((p) => [...p]),
+};
 
 /** Offset of the frame time (s, session clock). */
 export function timeOffset(layout: FrameLayout): number {

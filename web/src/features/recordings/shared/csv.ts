@@ -19,7 +19,8 @@ function columns(layout: FrameLayout): { name: string; offset: number }[] {
       out.push({ name, offset });
       continue;
     }
-    const per = length % 15 === 0 && pairs.length === 15 ? { labels: pairs, n: length / 15 } : length % 6 === 0 && sensors.length === 6 ? { labels: sensors, n: length / 6 } : undefined;
+    const fits = (labels: string[]) => labels.length > 0 && length % labels.length === 0;
+    const per = fits(pairs) ? { labels: pairs, n: length / pairs.length } : fits(sensors) ? { labels: sensors, n: length / sensors.length } : undefined;
     for (let i = 0; i < length; i++) {
       const label = per ? `${per.labels[Math.floor(i / per.n)]}${per.n > 1 ? `.${i % per.n}` : ''}` : String(i);
       out.push({ name: `${name}[${label}]`, offset: offset + i });
