@@ -3,7 +3,7 @@
     from train.recording import load_recording
     rec = load_recording("walk.uiprec")
     rec.manifest["duration_s"], rec.frames.shape          # (N, stride) float32
-    rec.quantity("pose_wxyz").reshape(-1, 24, 4)          # any quantity of the layout, by name
+    rec.quantity("pose_local_wxyz").reshape(-1, 24, 4)    # any quantity of the layout, by name
     rec.packets[0]                                       # (host_time_s, link, bytes)
 
 The raw packets are read by the Rust core's reader (`uip_core.parse_raw_stream`, the one
@@ -25,6 +25,10 @@ FORMAT = "uip-recording"
 VERSION = 1
 
 
+#: Today's frame field names -> what recordings made before the rename call them.
+LEGACY_NAMES = {"pose_local_wxyz": "pose_wxyz", "root_pos_m": "root_m", "ori_world_wxyz": "quat_world_xyzw"}
+
+
 class RecordingFileError(ValueError):
     """A recording file that cannot be read; the message says which part and why."""
 
@@ -44,7 +48,18 @@ class Recording:
         return self.manifest["frames"]["layout"]
 
     def quantity(self, name: str) -> np.ndarray:
-        """(N, length) columns of one quantity of the frame layout (KeyError if absent)."""
+        """(N, length) columns of one quantity of the frame layout (KeyError if absent).
+
+        Recordings made before the frame fields took the core's names read under the new
+        ones: `pose_wxyz` as `pose_local_wxyz`, `root_m` (the world pelvis; such files have
+        no `model.pelvis_rest_m`) as `root_pos_m`, `quat_world_xyzw` as `ori_world_wxyz`
+        reordered to w x y z."""
+        old = LEGACY_NAMES.get(name)
+        if name not in self.layout and old in self.layout:
+            cols = self.quantity(old)
+            if old == "quat_world_xyzw":
+                cols = cols.reshape(len(cols), -1, 4)[..., [3, 0, 1, 2]].reshape(len(cols), -1)
+            return cols
         r = self.layout[name]
         offset, length = (r, 1) if isinstance(r, (int, float)) else r
         return self.frames[:, int(offset) : int(offset) + int(length)]

@@ -86,7 +86,7 @@ try {
       reprocess_x_real_time: (durationS * 1000) / reprocessMs,
       reprocessed_frames: again.frameCount,
       posed_frames: (() => {
-        const at = again.layout.pose_wxyz?.[0];
+        const at = again.layout.pose_local_wxyz?.[0];
         if (at === undefined) return 0;
         let k = 0;
         for (let f = 0; f < again.frameCount; f++) if (Number.isFinite(again.frames[f * again.layout.stride + at])) k++;

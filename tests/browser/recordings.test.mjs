@@ -164,7 +164,7 @@ test('exports re-import: BVH and GLB through three.js loaders, the native file b
   // CSVs: a header and one row per frame / notification.
   const csv = new TextDecoder().decode((await exportRow(page, id, 'csv')).bytes).trim().split('\n');
   assert.equal(csv.length, clip.frames.length + 1);
-  assert.match(csv[0], /^time_s,pose_wxyz\[0\],/);
+  assert.match(csv[0], /^time_s,pose_local_wxyz\[0\],/);
   const packets = new TextDecoder().decode((await exportRow(page, id, 'packets-csv')).bytes).trim().split('\n');
   assert.equal(packets[0], 'time_s,link,length,bytes_hex');
   assert.match(packets[1], /^\d+\.\d{6},\d+,\d+,55[0-9a-f]+$/);
@@ -332,7 +332,7 @@ test('a demo recording re-processes through a fresh core and is compared with wh
   // Faster than real time (the speed target is the recordings bench's, on a 10-minute
   // recording; this 9 s one is dominated by opening the core and the model).
   assert.ok(compare.speed > 1, `re-processing ran at ${compare.speed}× real time`);
-  for (const q of ['quat_world_xyzw', 'acc_world_mps2', 'raw_distance_m', 'distance_m']) assert.ok(q in compare.rows, `${q} compared`);
+  for (const q of ['ori_world_wxyz', 'acc_world_mps2', 'raw_distance_m', 'distance_m']) assert.ok(q in compare.rows, `${q} compared`);
   // Same packets, same core, but not the same state: the live core had been running
   // before the recording started (its node-clock mapping settled), the fresh one starts
   // from the first recorded packet, so frame times differ by a few tens of ms at first.

@@ -59,7 +59,7 @@ def test_browser_made_recording_loads(path):
     assert m["format"] == "uip-recording" and m["version"] == 1
     assert m["name"] == "cmu walk with pose"
     assert rec.frames.shape == (len(CLIP["frames"]), m["frames"]["stride"])
-    pose = rec.quantity("pose_wxyz").reshape(-1, 24, 4).astype(np.float64)
+    pose = rec.quantity("pose_local_wxyz").reshape(-1, 24, 4).astype(np.float64)
     truth = np.array([f["rot_wxyz"] for f in CLIP["frames"]])
     truth /= np.linalg.norm(truth, axis=-1, keepdims=True)
     pose /= np.linalg.norm(pose, axis=-1, keepdims=True)

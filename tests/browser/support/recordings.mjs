@@ -29,9 +29,10 @@ export async function exportRow(page, id, format) {
   return downloadOf(page, () => row.locator('button.rec-export').click());
 }
 
-/** Adds a recording with pose frames (the CMU 02_01 clip, 30 fps, on a layout with
- * `pose_wxyz` and `root_m`) and the demo's raw stream to the page's library; returns its
- * id. */
+/** Adds a recording with pose frames (the CMU 02_01 clip, 30 fps, on the layout the app
+ * wrote before the frame fields took the core's names: `pose_wxyz` and `root_m`, the
+ * world pelvis) and the demo's raw stream to the page's library; returns its id. The
+ * library reads it under today's names, as it reads any such old recording. */
 export async function addPoseRecording(page, name = 'cmu walk with pose') {
   return page.evaluate(async (name) => {
     const { library } = globalThis.uip;
