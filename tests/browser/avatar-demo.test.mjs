@@ -51,14 +51,23 @@ test('demo: the avatar moves and follows the ground truth within the model test 
 
   // Smooth: poses come in bursts of several frames, but nearly every drawn frame shows a
   // new one (showing only each burst's newest would change it on about one draw in four).
-  // The render loop (in the avatar worker) counts its last second of draws.
+  // The render loop (in the avatar worker) counts its last second of draws. Counted over
+  // seconds in which the pose stream flowed (the pose on show moved on by most of a
+  // second): each pass of the demo starts with its still and T-pose window, which has no
+  // pose to show, and where that falls depends on how fast the machine opened the app.
   const shares = [];
-  for (let k = 0; k < 4; k++) {
+  let before = await page.evaluate(() => window.uip.avatar.drawnTimeS);
+  for (let k = 0; shares.length < 4 && k < 40; k++) {
     await page.waitForTimeout(500);
-    shares.push(await page.evaluate(() => ({ share: window.uip.avatar.newPoseShare, fps: window.uip.avatar.fps })));
+    const s = await page.evaluate(() => ({ share: window.uip.avatar.newPoseShare, fps: window.uip.avatar.fps, drawnTimeS: window.uip.avatar.drawnTimeS }));
+    if (k % 2 === 1) {
+      if (s.drawnTimeS - before > 0.8) shares.push(s);
+      before = s.drawnTimeS;
+    }
   }
+  assert.equal(shares.length, 4, 'four seconds of pose stream within 20 s');
   const changed = shares.reduce((a, s) => a + s.share, 0) / shares.length;
-  console.log(`draws per second ${shares.map((s) => s.fps).join(', ')}; ${(100 * changed).toFixed(0)} % showed a new pose (mean of 4 one-second windows)`);
+  console.log(`draws per second ${shares.map((s) => s.fps).join(', ')}; ${(100 * changed).toFixed(0)} % showed a new pose (mean of 4 one-second windows of pose stream)`);
   assert.ok(changed >= 0.7, `only ${(100 * changed).toFixed(0)} % of the drawn frames showed a new pose`);
 
   // Sample what the avatar shows with the time of its pose, over three passes of the clip
