@@ -33,6 +33,9 @@ pytest_suite() {
   [ $rc -eq 5 ] && { echo "pytest: no tests collected"; return 1; }
   return $rc
 }
+# The generated frame layout has literal types: a core whose layout no longer fits the
+# TypeScript fails here, before any test runs it.
+typecheck() { npx tsc --noEmit; }
 vitest_suite() { npx vitest run; }
 browser_suite() {
   local files=(tests/browser/*.test.mjs)
@@ -50,6 +53,7 @@ run "rust: uip CLI (release)" rust_release
 run "wasm: bind for browser and node" wasm
 run "python: uip-py binding" py_binding
 run "python: pytest" pytest_suite
+run "ts: typecheck" typecheck
 run "ts: vitest" vitest_suite
 run "browser: chromium" browser_suite
 run "firmware: build and size" firmware_build
