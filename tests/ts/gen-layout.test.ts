@@ -25,28 +25,21 @@ describe('gen-layout', () => {
   });
 
   it('refuses layouts the app could not read right, naming the field', () => {
-    const at = (name: string, l: { frame: { fields: { name: string }[] } }) => l.frame.fields.findIndex((f) => f.name === name);
-    // One more orientation value: not four per sensor any more.
-    expect(
+    /** The frame with field `name` one value longer, the fields after it and the stride moved on. */
+    const longer = (name: string) =>
       edited((l) => {
-        const i = at('ori_world_wxyz', l);
+        const i = l.frame.fields.findIndex((f) => f.name === name);
         l.frame.fields[i]!.len += 1;
         for (const f of l.frame.fields.slice(i + 1)) f.offset += 1;
         l.frame.stride += 1;
-      }),
-    ).toThrow(/frame.ori_world_wxyz has 25 values, not a whole number per sensor/);
+      });
+    // One more orientation value: not four per sensor any more.
+    expect(longer('ori_world_wxyz')).toThrow(/frame.ori_world_wxyz has 25 values, not a whole number per sensor/);
     // A gap, an overlap, a stride that does not add up.
     expect(edited((l) => (l.frame.fields[2]!.offset += 1))).toThrow(/frame.ori_world_wxyz starts at .* end at/);
     expect(edited((l) => (l.frame.stride += 1))).toThrow(/frame: the fields end at .* the stride is/);
     // The frame's model input longer than the model input layout.
-    expect(
-      edited((l) => {
-        const i = at('model_input', l);
-        l.frame.fields[i]!.len += 1;
-        for (const f of l.frame.fields.slice(i + 1)) f.offset += 1;
-        l.frame.stride += 1;
-      }),
-    ).toThrow(/frame.model_input has length .* the model input layout/);
+    expect(longer('model_input')).toThrow(/frame.model_input has length .* the model input layout/);
     expect(edited((l) => delete l.joints)).toThrow(/joints is not a list/);
   });
 });
