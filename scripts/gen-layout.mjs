@@ -21,7 +21,7 @@ const fail = (what) => {
   throw new LayoutError(`frame layout from the core (layoutJson): ${what}`);
 };
 
-/** `{stride, fields: [...]}` -> `{stride, fields: {name: {offset, len, unit?, doc?}}}`, checked. */
+/** `{stride, fields: [...]}` -> `{stride, fields: {name: {offset, len, shape?, unit?, doc?}}}`, checked. */
 function table(name, t) {
   if (!t || !Number.isInteger(t.stride) || !Array.isArray(t.fields)) fail(`${name} has no stride or fields`);
   const fields = {};
@@ -31,7 +31,10 @@ function table(name, t) {
     if (f.offset !== at) fail(`${name}.${f.name} starts at ${f.offset}, the fields before it end at ${at}`);
     if (!(Number.isInteger(f.len) && f.len > 0)) fail(`${name}.${f.name} has length ${f.len}`);
     if (f.name in fields) fail(`${name}.${f.name} twice`);
-    fields[f.name] = { offset: f.offset, len: f.len, ...(f.unit ? { unit: f.unit } : {}), ...(f.doc ? { doc: f.doc } : {}) };
+    if (f.shape !== undefined && !(Array.isArray(f.shape) && f.shape.every(Number.isInteger) && f.shape.reduce((a, d) => a * d, 1) === f.len)) {
+      fail(`${name}.${f.name} has shape ${JSON.stringify(f.shape)}, not ${f.len} values`);
+    }
+    fields[f.name] = { offset: f.offset, len: f.len, ...(f.shape ? { shape: f.shape } : {}), ...(f.unit ? { unit: f.unit } : {}), ...(f.doc ? { doc: f.doc } : {}) };
     at += f.len;
   }
   if (at !== t.stride) fail(`${name}: the fields end at ${at}, the stride is ${t.stride}`);

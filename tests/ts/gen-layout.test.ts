@@ -30,6 +30,7 @@ describe('gen-layout', () => {
       edited((l) => {
         const i = l.frame.fields.findIndex((f) => f.name === name);
         l.frame.fields[i]!.len += 1;
+        delete (l.frame.fields[i] as { shape?: number[] }).shape; // what a shape would say is checked below
         for (const f of l.frame.fields.slice(i + 1)) f.offset += 1;
         l.frame.stride += 1;
       });
@@ -41,5 +42,7 @@ describe('gen-layout', () => {
     // The frame's model input longer than the model input layout.
     expect(longer('model_input')).toThrow(/frame.model_input has length .* the model input layout/);
     expect(edited((l) => delete l.joints)).toThrow(/joints is not a list/);
+    // A shape that does not hold the field's values.
+    expect(edited((l) => ((l.frame.fields[2] as { shape?: number[] }).shape = [6, 3]))).toThrow(/frame.ori_world_wxyz has shape \[6,3\], not 24 values/);
   });
 });

@@ -158,7 +158,7 @@ describe('pose model in the worker pipeline', () => {
     expect(tampered((s) => s.input.pairs.reverse())).toThrow(/input pairs/);
     // A pose output of another size, a missing one, joints in another order.
     expect(tampered((s) => (s.outputs.find((o: { name: string }) => o.name === 'pose_local_wxyz').shape = [1, 'frames', 23, 4]))).toThrow(
-      `output pose_local_wxyz has shape [1,"frames",23,4], the core's pose layout ${POSE.fields.pose_local_wxyz.len} values per frame`,
+      `output pose_local_wxyz has shape [1,"frames",23,4], the core's pose layout ${JSON.stringify(POSE.fields.pose_local_wxyz.shape)} per frame`,
     );
     expect(tampered((s) => (s.outputs = s.outputs.filter((o: { name: string }) => o.name !== 'root_pos_m')))).toThrow(/no output root_pos_m/);
     expect(tampered((s) => s.joints.reverse())).toThrow(/joints .* the core's/);

@@ -58,17 +58,23 @@ export function checkSidecar(json: unknown, url: string): PoseModelSidecar {
   if (show(theirs) !== show(core)) {
     fail(`input layout ${show(theirs)} differs from the core's model input ${show(core)} (export the model again from this core)`);
   }
-  if (!Array.isArray(input!.sensors) || !same(input!.sensors, SENSORS)) fail(`input sensors ${JSON.stringify(input!.sensors)}, the core's ${JSON.stringify(SENSORS)}`);
-  const pairNames = Array.isArray(input!.pairs) ? input!.pairs.map((p) => (Array.isArray(p) ? p.map((i) => input!.sensors[i]).join('-') : '?')) : [];
+  // train/export.py may write each sensor by its initials (`lw` for `left_wrist`).
+  const initials = SENSORS.map((n) => (n.includes('_') ? n.split('_').map((w) => w[0]).join('') : n));
+  if (!Array.isArray(input!.sensors) || !(same(input!.sensors, SENSORS) || same(input!.sensors, initials))) {
+    fail(`input sensors ${JSON.stringify(input!.sensors)}, the core's ${JSON.stringify(SENSORS)}`);
+  }
+  const pairNames = Array.isArray(input!.pairs) ? input!.pairs.map((p) => (Array.isArray(p) ? p.map((i) => SENSORS[i] ?? '?').join('-') : '?')) : [];
   const corePairs = PAIRS.map((p) => p.join('-'));
   if (!same(pairNames, corePairs)) fail(`input pairs ${pairNames.join(', ')}, the core's ${corePairs.join(', ')}`);
   if (!Array.isArray(s.state) || s.state.some((x) => !x.name || !x.output || !Array.isArray(x.shape))) fail('bad state list');
   for (const [name, f] of Object.entries(POSE.fields)) {
     const out = s.outputs?.find((o) => o.name === name);
     if (!out || !Array.isArray(out.shape)) fail(`no output ${name}`);
-    // (1, frames, ...): the values per frame are the product of the rest.
-    const per = out!.shape.slice(2).reduce<number>((a, d) => a * (typeof d === 'number' ? d : Number.NaN), 1);
-    if (out!.shape[1] !== 'frames' || per !== f.len) fail(`output ${name} has shape ${JSON.stringify(out!.shape)}, the core's pose layout ${f.len} values per frame`);
+    // (1, frames, ...): one frame's values have the field's shape.
+    const perFrame = out!.shape.slice(2);
+    if (out!.shape[1] !== 'frames' || !same(perFrame, f.shape)) {
+      fail(`output ${name} has shape ${JSON.stringify(out!.shape)}, the core's pose layout ${JSON.stringify(f.shape)} per frame`);
+    }
   }
   if (!Array.isArray(s.joints) || !same(s.joints, JOINTS)) fail(`joints ${JSON.stringify(s.joints)}, the core's ${JSON.stringify(JOINTS)}`);
   if (!Array.isArray(s.pelvis_rest_m) || s.pelvis_rest_m.length !== 3 || !s.pelvis_rest_m.every(Number.isFinite)) fail('no pelvis_rest_m');
