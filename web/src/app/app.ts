@@ -6,12 +6,13 @@ import { t } from '../i18n';
 import { CalibrationPanel } from '../features/calibration/client/calibration-panel';
 import { detectBleSupport } from '../features/live-capture/client/ble-support';
 import { CaptureSession } from '../features/live-capture/client/capture-session';
-import { DemoTransport, loadDemoIndex, maybeGunzip } from '../features/live-capture/client/demo-transport';
+import { DemoTransport, loadDemoIndex } from '../features/live-capture/client/demo-transport';
 import { ReplayTransport } from '../features/live-capture/client/replay-transport';
 import { SourcePanel } from '../features/live-capture/client/source-panel';
 import { WebBluetoothTransport } from '../features/live-capture/client/web-bluetooth-transport';
 import { unpackRecords } from '../features/live-capture/shared/raw-stream';
 import type { Transport } from '../features/live-capture/shared/transport';
+import { gunzipBounded } from '../features/recordings/client/bounded-read';
 import { Library, type LoadedRecording } from '../features/recordings/client/library';
 import { reprocess } from '../features/recordings/client/reprocess';
 import { Recorder } from '../features/recordings/client/recorder';
@@ -54,7 +55,8 @@ export function startApp(root: HTMLElement): void {
   };
   const viewer = new ViewerPanel(new URL('avatar/body.glb', baseUrl).href);
   const debug = new DebugPanel();
-  const library = new Library(new RecordingStore(), bridge);
+  // Files are read and written in a worker of their own, one per file.
+  const library = new Library(new RecordingStore(), () => new PipelineBridge());
   const recorder = new Recorder(library.store);
   let reprocessBridge: PipelineBridge | undefined;
   const recordings = new RecordingsPanel({
@@ -131,10 +133,10 @@ export function startApp(root: HTMLElement): void {
     demo: () => startDemo(),
     replay: (file) =>
       void run(async () => {
-        const bytes = await maybeGunzip(new Uint8Array(await file.arrayBuffer()));
+        const bytes = await gunzipBounded(new Uint8Array(await file.arrayBuffer()));
         // A .uiprec (a zip) replays its raw packets; anything else is read as a raw stream.
         if (bytes[0] === 0x50 && bytes[1] === 0x4b) return new ReplayTransport(unpackRecords((await library.open(bytes)).raw));
-        return new ReplayTransport(await parseRawStream(bytes));
+        return new ReplayTransport(unpackRecords(await library.bridge.parseRawStream(new AbortController().signal, bytes)));
       }),
     stop: () =>
       void session.stop().then(() => {

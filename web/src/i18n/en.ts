@@ -185,6 +185,13 @@ export const en = {
   'rec-compare-now': 're-processed, mean',
   'rec-compare-recorded-pose': 'As recorded',
   'rec-compare-now-pose': 'Re-processed now',
+  'rec-reprocess-failed': 'Re-processing “{name}” stopped: {error}',
+  'rec-reprocess-cancelled': 'Re-processing “{name}” was cancelled.',
+  'rec-reprocess-clamped': 'The core was opened afresh after {gaps} gap(s) of more than {limit} s without packets (no frames are made for a gap).',
+  'rec-cancel': 'Cancel',
+  'rec-opening-url': 'Opening {url}… {loaded}',
+  'rec-opening-url-of': 'Opening {url}… {loaded} of {total} ({percent} %)',
+  'rec-open-url-cancelled': 'Opening {url} was cancelled.',
 } as const;
 
 export type MessageKey = keyof typeof en;

@@ -14,6 +14,10 @@ pub const MAGIC: &[u8; 6] = b"UIPRAW";
 pub const VERSION: u8 = 1;
 /// `link` of a gateway link or an unknown link.
 pub const LINK_GATEWAY: u8 = 255;
+/// Largest raw stream the reader takes, bytes (256 MiB: about five hours of six nodes
+/// over direct links). A bigger file is refused before anything is allocated for it: in
+/// wasm32 the records of a bigger one would not fit beside the file itself.
+pub const MAX_FILE_BYTES: usize = 256 << 20;
 
 /// One notification of a raw stream.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -60,17 +64,37 @@ pub fn encode(records: &[RawRecord]) -> Result<Vec<u8>, RawStreamError> {
     Ok(out)
 }
 
-/// Reads every record. A record cut short is an error unless `allow_truncated`, which
-/// stops at the last whole record (a recording cut by a crash). Length-0 records are
-/// reserved and skipped.
-pub fn parse(bytes: &[u8], allow_truncated: bool) -> Result<Vec<RawRecord>, RawStreamError> {
+/// Records as four parallel arrays (what the wasm core hands the browser): every
+/// notification's bytes concatenated, and each one's length, time and link.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct PackedRecords {
+    /// Every notification's bytes, concatenated.
+    pub bytes: Vec<u8>,
+    /// Byte length of each notification.
+    pub lengths: Vec<u32>,
+    /// Host arrival time of each, µs after the start of the recording.
+    pub times_us: Vec<u64>,
+    /// Link of each (node id, or [`LINK_GATEWAY`]).
+    pub links: Vec<u8>,
+}
+
+/// Walks the records of a file, checking the header, the size limit and every record,
+/// and calls `each(time_us, link, value)` for each notification; returns how many. Stops
+/// with an error after `max_records` (the reader's caller knows how many to expect).
+fn scan(bytes: &[u8], allow_truncated: bool, max_records: usize, mut each: impl FnMut(u64, u8, &[u8])) -> Result<usize, RawStreamError> {
+    if bytes.len() > MAX_FILE_BYTES {
+        return Err(RawStreamError(std::format!("{} bytes exceeds the limit of {} MiB", bytes.len(), MAX_FILE_BYTES >> 20)));
+    }
     if bytes.len() < 8 || &bytes[..6] != MAGIC {
         return Err(RawStreamError("not a raw stream (bad magic) at byte 0".into()));
     }
     if bytes[6] != VERSION {
         return Err(RawStreamError(std::format!("unsupported version {} at byte 6", bytes[6])));
     }
-    let mut out = Vec::new();
+    if bytes[7] != 0 {
+        return Err(RawStreamError(std::format!("reserved flags byte is 0x{:02x}, not 0, at byte 7 (written by a newer format?)", bytes[7])));
+    }
+    let mut count = 0usize;
     let mut at = 8usize;
     let mut time_us = 0u64;
     while at < bytes.len() {
@@ -96,10 +120,45 @@ pub fn parse(bytes: &[u8], allow_truncated: bool) -> Result<Vec<RawRecord>, RawS
         };
         time_us += dt;
         if n > 0 {
-            out.push(RawRecord { time_us, link, bytes: value.to_vec() });
+            if count == max_records {
+                return Err(RawStreamError(std::format!("more than the {max_records} notifications expected, at byte {at}")));
+            }
+            count += 1;
+            each(time_us, link, value);
         }
         at += 7 + n;
     }
+    Ok(count)
+}
+
+/// Reads every record. A record cut short is an error unless `allow_truncated`, which
+/// stops at the last whole record (a recording cut by a crash). Length-0 records are
+/// reserved and skipped.
+pub fn parse(bytes: &[u8], allow_truncated: bool) -> Result<Vec<RawRecord>, RawStreamError> {
+    let mut out = Vec::new();
+    scan(bytes, allow_truncated, usize::MAX, |time_us, link, value| out.push(RawRecord { time_us, link, bytes: value.to_vec() }))?;
+    Ok(out)
+}
+
+/// Reads every record into [`PackedRecords`], at most `max_records` of them (more is an
+/// error). Two passes over the file: the first checks it and counts, the second fills
+/// arrays allocated once at their exact size, so the reader holds the file plus its
+/// records and nothing more (no per-record allocation, no growth by doubling).
+pub fn parse_packed(bytes: &[u8], allow_truncated: bool, max_records: usize) -> Result<PackedRecords, RawStreamError> {
+    let mut payload = 0usize;
+    let count = scan(bytes, allow_truncated, max_records, |_, _, value| payload += value.len())?;
+    let mut out = PackedRecords {
+        bytes: Vec::with_capacity(payload),
+        lengths: Vec::with_capacity(count),
+        times_us: Vec::with_capacity(count),
+        links: Vec::with_capacity(count),
+    };
+    scan(bytes, allow_truncated, max_records, |time_us, link, value| {
+        out.bytes.extend_from_slice(value);
+        out.lengths.push(value.len() as u32);
+        out.times_us.push(time_us);
+        out.links.push(link);
+    })?;
     Ok(out)
 }
 
@@ -125,5 +184,33 @@ mod tests {
         bad[8 + 6] = 0xff;
         let e = parse(&bad, true).unwrap_err();
         assert!(e.0.contains("exceeds 512"), "{e}");
+    }
+
+    #[test]
+    fn packed_matches_records_and_limits_are_named() {
+        let recs = std::vec![
+            RawRecord { time_us: 10, link: 255, bytes: std::vec![1, 2, 3] },
+            RawRecord { time_us: 40_010, link: 5, bytes: std::vec![9; 512] },
+            RawRecord { time_us: 40_011, link: 2, bytes: std::vec![7] },
+        ];
+        let file = encode(&recs).unwrap();
+        let packed = parse_packed(&file, false, 3).unwrap();
+        assert_eq!(packed.lengths, [3, 512, 1]);
+        assert_eq!(packed.times_us, [10, 40_010, 40_011]);
+        assert_eq!(packed.links, [255, 5, 2]);
+        assert_eq!(packed.bytes.len(), 516);
+        assert_eq!(packed.bytes.capacity(), 516, "allocated once at its exact size");
+        let e = parse_packed(&file, false, 2).unwrap_err();
+        assert!(e.0.contains("more than the 2 notifications expected"), "{e}");
+        // The reserved flags byte must be zero.
+        let mut flagged = file.clone();
+        flagged[7] = 1;
+        let e = parse(&flagged, false).unwrap_err();
+        assert!(e.0.contains("reserved flags byte is 0x01"), "{e}");
+        // A file over the size limit is refused before its records are read.
+        let mut huge = std::vec![0u8; MAX_FILE_BYTES + 1];
+        huge[..8].copy_from_slice(&file[..8]);
+        let e = parse_packed(&huge, false, usize::MAX).unwrap_err();
+        assert!(e.0.contains("exceeds the limit of 256 MiB"), "{e}");
     }
 }

@@ -239,9 +239,12 @@ pub fn encode_packets(packets: JsValue) -> Result<Vec<u8>, JsValue> {
 
 /// A parsed raw stream as four parallel arrays (one JS crossing per array, not per
 /// record): the notifications' bytes concatenated, each one's length, arrival time (µs
-/// after the recording started) and link (node id, 255 = gateway or unknown).
+/// after the recording started) and link (node id, 255 = gateway or unknown). Each getter
+/// hands its array over once (moved, not copied: the wasm heap never shrinks, so the
+/// reader must not hold a second copy of a big stream).
 #[wasm_bindgen]
 pub struct RawStreamRecords {
+    length: usize,
     bytes: Vec<u8>,
     lengths: Vec<u32>,
     times_us: Vec<f64>,
@@ -253,42 +256,41 @@ impl RawStreamRecords {
     /// Number of notifications.
     #[wasm_bindgen(getter)]
     pub fn length(&self) -> usize {
-        self.lengths.len()
+        self.length
     }
-    pub fn bytes(&self) -> Vec<u8> {
-        self.bytes.clone()
+    pub fn bytes(&mut self) -> Vec<u8> {
+        std::mem::take(&mut self.bytes)
     }
-    pub fn lengths(&self) -> Vec<u32> {
-        self.lengths.clone()
+    pub fn lengths(&mut self) -> Vec<u32> {
+        std::mem::take(&mut self.lengths)
     }
     #[wasm_bindgen(js_name = timesUs)]
-    pub fn times_us(&self) -> Vec<f64> {
-        self.times_us.clone()
+    pub fn times_us(&mut self) -> Vec<f64> {
+        std::mem::take(&mut self.times_us)
     }
-    pub fn links(&self) -> Vec<u8> {
-        self.links.clone()
+    pub fn links(&mut self) -> Vec<u8> {
+        std::mem::take(&mut self.links)
     }
 }
 
-/// Reads a raw stream file (`uip_proto::raw_stream::parse`). Throws an `Error` with
-/// `code` = `"raw_stream"` naming what is wrong and where; `allow_truncated` stops at the
-/// last whole record instead of failing on a cut-short tail.
+/// Largest raw stream `parseRawStream` takes, bytes (`uip_proto::raw_stream::MAX_FILE_BYTES`),
+/// so the worker can refuse a bigger one before copying it into wasm memory.
+#[wasm_bindgen(js_name = rawStreamMaxBytes)]
+pub fn raw_stream_max_bytes() -> usize {
+    uip_proto::raw_stream::MAX_FILE_BYTES
+}
+
+/// Reads a raw stream file (`uip_proto::raw_stream::parse_packed`). Throws an `Error`
+/// with `code` = `"raw_stream"` naming what is wrong and where; `allow_truncated` stops at
+/// the last whole record instead of failing on a cut-short tail; more than
+/// `max_records` notifications (when given) is an error.
 #[wasm_bindgen(js_name = parseRawStream)]
-pub fn parse_raw_stream(file: &[u8], allow_truncated: bool) -> Result<RawStreamRecords, JsValue> {
-    let records = uip_proto::raw_stream::parse(file, allow_truncated).map_err(|e| js_error("raw_stream", &e.to_string()))?;
-    let mut out = RawStreamRecords {
-        bytes: Vec::with_capacity(records.iter().map(|r| r.bytes.len()).sum()),
-        lengths: Vec::with_capacity(records.len()),
-        times_us: Vec::with_capacity(records.len()),
-        links: Vec::with_capacity(records.len()),
-    };
-    for r in records {
-        out.lengths.push(r.bytes.len() as u32);
-        out.times_us.push(r.time_us as f64);
-        out.links.push(r.link);
-        out.bytes.extend_from_slice(&r.bytes);
-    }
-    Ok(out)
+pub fn parse_raw_stream(file: &[u8], allow_truncated: bool, max_records: Option<u32>) -> Result<RawStreamRecords, JsValue> {
+    let max = max_records.map_or(usize::MAX, |m| m as usize);
+    let p = uip_proto::raw_stream::parse_packed(file, allow_truncated, max).map_err(|e| js_error("raw_stream", &e.to_string()))?;
+    let times_us = p.times_us.iter().map(|&t| t as f64).collect();
+    drop(p.times_us);
+    Ok(RawStreamRecords { length: p.lengths.len(), bytes: p.bytes, lengths: p.lengths, times_us, links: p.links })
 }
 
 /// Writes a raw stream file (`uip_proto::raw_stream::encode`) from the same four arrays

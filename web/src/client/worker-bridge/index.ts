@@ -53,9 +53,10 @@ export class PipelineBridge {
   }
 
   /** Reads a raw stream file with the wasm core (the file's buffer is copied, not moved).
-   * Rejects with a `RawStreamError` naming what is wrong and where. */
-  parseRawStream(signal: AbortSignal, file: Uint8Array, allowTruncated = false): Promise<PackedRawRecords> {
-    return this.#call(signal, 'parseRawStream', [file, allowTruncated]);
+   * Rejects with a `RawStreamError` naming what is wrong and where, or when it holds
+   * more than `maxRecords` notifications. */
+  parseRawStream(signal: AbortSignal, file: Uint8Array, allowTruncated = false, maxRecords?: number): Promise<PackedRawRecords> {
+    return this.#call(signal, 'parseRawStream', [file, allowTruncated, maxRecords]);
   }
 
   /** Writes records as a raw stream file with the wasm core (their buffers are transferred). */

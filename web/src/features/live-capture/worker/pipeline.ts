@@ -57,7 +57,7 @@ export function createPipelineApi(loadModule: () => Promise<CoreModule & Partial
     }));
   const rawStreamModule = async (): Promise<RawStreamModule> => {
     const mod = await loaded();
-    if (!mod.parseRawStream || !mod.encodeRawStream) throw new Error('pipeline: this wasm build has no raw-stream codec');
+    if (!mod.parseRawStream || !mod.encodeRawStream || !mod.rawStreamMaxBytes) throw new Error('pipeline: this wasm build has no raw-stream codec');
     return mod as RawStreamModule;
   };
 
@@ -184,8 +184,8 @@ export function createPipelineApi(loadModule: () => Promise<CoreModule & Partial
 
     /** Reads a raw stream file with the core's reader (independent of any session).
      * Throws `RawStreamError` (code `raw_stream`) naming what is wrong and where. */
-    async parseRawStream(file: Uint8Array, allowTruncated: boolean): Promise<PackedRawRecords> {
-      return parseRawStreamWith(await rawStreamModule(), file, allowTruncated);
+    async parseRawStream(file: Uint8Array, allowTruncated: boolean, maxRecords?: number): Promise<PackedRawRecords> {
+      return parseRawStreamWith(await rawStreamModule(), file, allowTruncated, maxRecords);
     },
 
     /** Writes records as a raw stream file with the core's writer. */

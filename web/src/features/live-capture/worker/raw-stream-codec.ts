@@ -4,7 +4,7 @@ import type { PackedRawRecords } from '../shared/raw-stream';
 
 /** What the codec needs of the wasm module (`web/src/wasm/pkg/uip_wasm.js`). */
 export interface RawStreamModule {
-  parseRawStream(file: Uint8Array, allowTruncated: boolean): {
+  parseRawStream(file: Uint8Array, allowTruncated: boolean, maxRecords?: number): {
     readonly length: number;
     bytes(): Uint8Array;
     lengths(): Uint32Array;
@@ -13,6 +13,8 @@ export interface RawStreamModule {
     free(): void;
   };
   encodeRawStream(bytes: Uint8Array, lengths: Uint32Array, timesUs: Float64Array, links: Uint8Array): Uint8Array;
+  /** Largest file `parseRawStream` takes, bytes. */
+  rawStreamMaxBytes(): number;
 }
 
 /** A malformed raw stream: the core's message says what is wrong and at which byte. */
@@ -30,12 +32,16 @@ const rethrow = (e: unknown): never => {
   throw e;
 };
 
-/** Reads a raw stream file. Throws `RawStreamError` on a malformed one; with
- * `allowTruncated`, a file cut inside its last record gives every whole record. */
-export function parseRawStreamWith(mod: RawStreamModule, file: Uint8Array, allowTruncated = false): PackedRawRecords {
+/** Reads a raw stream file. Throws `RawStreamError` on a malformed one, one over the
+ * core's size limit (before it is copied into wasm memory) or one with more than
+ * `maxRecords` notifications; with `allowTruncated`, a file cut inside its last record
+ * gives every whole record. */
+export function parseRawStreamWith(mod: RawStreamModule, file: Uint8Array, allowTruncated = false, maxRecords?: number): PackedRawRecords {
+  const limit = mod.rawStreamMaxBytes();
+  if (file.length > limit) throw new RawStreamError(`raw stream: ${file.length} bytes exceeds the limit of ${limit / 2 ** 20} MiB`);
   let parsed: ReturnType<RawStreamModule['parseRawStream']>;
   try {
-    parsed = mod.parseRawStream(file, allowTruncated);
+    parsed = mod.parseRawStream(file, allowTruncated, maxRecords);
   } catch (e) {
     return rethrow(e);
   }

@@ -1,11 +1,16 @@
 // The session library's operations over the store and the worker bridge: load a session
 // (its chunks joined), build its `.uiprec` file, import one (checked entry by entry and
 // the raw stream parsed by the core, so a damaged file is refused whole and names what is
-// wrong), rename, delete, recover.
+// wrong), rename, delete, recover. Files are read and written by a worker of their own,
+// stopped after each (wasm memory never shrinks: a big or hostile file must not leave
+// the live session's worker holding its size).
 import type { PipelineBridge } from '../../../client/worker-bridge';
 import { concatPacked, type PackedRawRecords } from '../../live-capture/shared/raw-stream';
-import { readRecordingFile, writeRecordingFile, type RecordingManifest } from '../shared/recording-file';
+import { readRecordingFile, RecordingFileError, writeRecordingFile, type RecordingManifest } from '../shared/recording-file';
 import type { RecordingStore, SessionEntry } from './recording-store';
+
+/** What the library needs of a worker bridge. */
+export type FileBridge = Pick<PipelineBridge, 'parseRawStream' | 'encodeRawStream'> & { terminate?(): void };
 
 /** A recording in memory: what replay, re-processing and exports read. */
 export interface LoadedRecording {
@@ -20,10 +25,27 @@ export interface LoadedRecording {
 const IMPORT_CHUNK_RECORDS = 2000;
 
 export class Library {
+  /** The raw-stream reader and writer: each call in a fresh worker, stopped after it. */
+  readonly bridge: Pick<PipelineBridge, 'parseRawStream' | 'encodeRawStream'>;
+
+  /** `newBridge`: starts a worker bridge (one per file read or written). */
   constructor(
     readonly store: RecordingStore,
-    readonly bridge: Pick<PipelineBridge, 'parseRawStream' | 'encodeRawStream'>,
-  ) {}
+    newBridge: () => FileBridge,
+  ) {
+    const once = async <T>(fn: (b: FileBridge) => Promise<T>): Promise<T> => {
+      const b = newBridge();
+      try {
+        return await fn(b);
+      } finally {
+        b.terminate?.();
+      }
+    };
+    this.bridge = {
+      parseRawStream: (signal, file, allowTruncated, maxRecords) => once((b) => b.parseRawStream(signal, file, allowTruncated, maxRecords)),
+      encodeRawStream: (signal, records) => once((b) => b.encodeRawStream(signal, records)),
+    };
+  }
 
   async load(id: string): Promise<LoadedRecording> {
     const entry = await this.store.get(id);
@@ -51,12 +73,25 @@ export class Library {
 
   /** Reads a `.uiprec` file (throws `RecordingFileError` or `RawStreamError` naming the problem). */
   async open(bytes: Uint8Array, signal = new AbortController().signal): Promise<LoadedRecording> {
-    const contents = readRecordingFile(bytes);
-    const raw = await this.bridge.parseRawStream(signal, contents.rawStream);
-    if (raw.lengths.length !== contents.manifest.raw.notifications) {
-      throw new Error(`recording file: raw.uipraw holds ${raw.lengths.length} notifications, the manifest says ${contents.manifest.raw.notifications}`);
+    const { manifest, rawStream, frames } = readRecordingFile(bytes);
+    // The reader stops past the count the manifest gives, before allocating for more.
+    const expected = manifest.raw.notifications;
+    let raw: PackedRawRecords;
+    try {
+      raw = await this.bridge.parseRawStream(signal, rawStream, false, expected);
+    } catch (e) {
+      const why = e instanceof Error ? e.message : String(e);
+      if (/more than the \d+ notifications expected/.test(why)) throw new RecordingFileError(`raw.uipraw holds more notifications than the ${expected} the manifest says`, 'raw.uipraw');
+      throw e;
     }
-    return { manifest: contents.manifest, raw, frames: contents.frames };
+    if (raw.lengths.length !== expected) {
+      throw new RecordingFileError(`raw.uipraw holds ${raw.lengths.length} notifications, the manifest says ${expected}`, 'raw.uipraw');
+    }
+    const lastS = raw.timesUs.length ? raw.timesUs[raw.timesUs.length - 1]! / 1e6 : 0;
+    if (lastS > manifest.duration_s + 1) {
+      throw new RecordingFileError(`raw.uipraw runs ${lastS.toFixed(1)} s, the manifest says duration_s ${manifest.duration_s}`, 'raw.uipraw');
+    }
+    return { manifest, raw, frames };
   }
 
   /** Opens a file and stores it as a new session of the library (a fresh id). */
@@ -64,9 +99,24 @@ export class Library {
     return this.add(await this.open(bytes, signal));
   }
 
-  /** Stores a loaded recording as a new session. */
+  /** Stores a loaded recording as a new session: marked `importing` and under the
+   * session's Web Lock until its last chunk is written, so no tab offers it for recovery
+   * and one that went away mid-import is rolled back (`RecordingStore.rollBackImports`). */
   async add(rec: LoadedRecording): Promise<SessionEntry> {
     const id = crypto.randomUUID();
+    let release!: () => void;
+    await this.store.holdLock(id, new Promise<void>((r) => (release = r)));
+    try {
+      return await this.#write(id, rec);
+    } catch (e) {
+      await this.store.delete(id).catch(() => undefined);
+      throw e;
+    } finally {
+      release();
+    }
+  }
+
+  async #write(id: string, rec: LoadedRecording): Promise<SessionEntry> {
     const { raw: _raw, frames: _frames, ...rest } = rec.manifest as RecordingManifest;
     const stride = rec.manifest.frames.layout.stride as number;
     const entry: SessionEntry = {
@@ -96,7 +146,7 @@ export class Library {
       };
       byteAt += size;
       entry.chunks = seq + 1;
-      await this.store.append({ ...entry, state: end >= n ? 'done' : 'recording' }, { id, seq, raw, frames: seq === 0 ? rec.frames : new Float32Array(0) });
+      await this.store.append({ ...entry, state: end >= n ? 'done' : 'importing' }, { id, seq, raw, frames: seq === 0 ? rec.frames : new Float32Array(0) });
     }
     await this.store.put(entry);
     return entry;

@@ -113,9 +113,10 @@ export class Recorder {
       },
     };
     entry.manifest.name = entry.name;
-    await this.#store.put(entry);
+    // Everything received from the moment Record is pressed is kept: listening starts
+    // now, and the lock and the session's entry are written while it buffers (the first
+    // write waits for them).
     let release!: () => void;
-    this.#store.holdLock(id, new Promise<void>((r) => (release = r)));
     const originMs = hostNow();
     const active: ActiveRecording = {
       entry,
@@ -123,7 +124,7 @@ export class Recorder {
       raw: [],
       frames: [],
       lastUs: 0,
-      release,
+      release: () => release(),
       writes: Promise.resolve(),
       failed: false,
       unsubscribe: [
@@ -151,6 +152,21 @@ export class Recorder {
       timer: setInterval(() => this.#flush(), this.#opts.flushEveryMs),
       quotaTimer: setInterval(() => void this.#checkQuota(), this.#opts.quotaEveryMs),
     };
+    this.#active = active;
+    // The lock first: no tab may see the entry as an orphan before it is held.
+    active.writes = this.#store
+      .holdLock(id, new Promise<void>((r) => (release = r)))
+      .then(() => this.#store.put(entry));
+    try {
+      await active.writes;
+    } catch (e) {
+      this.#active = undefined;
+      clearInterval(active.timer);
+      clearInterval(active.quotaTimer);
+      active.unsubscribe.forEach((u) => u());
+      release?.();
+      throw e;
+    }
     // Leaving or hiding the page writes what is pending now instead of at the next tick
     // (a reload or a closed tab then loses only what arrives after this).
     const flushNow = () => this.#flush();
@@ -161,7 +177,6 @@ export class Recorder {
       () => removeEventListener('pagehide', flushNow),
       () => document.removeEventListener('visibilitychange', onVisibility),
     );
-    this.#active = active;
     void this.#checkQuota();
     void navigator.storage?.persist?.().catch(() => undefined);
     return entry;

@@ -2,7 +2,9 @@
 // (every half second: the notifications as received and the frames computed), each in
 // its own transaction, so a crash, a reload or a closed tab loses at most the chunk in
 // flight. A session still marked `recording` whose tab no longer holds its Web Lock is
-// an orphan: the app offers to recover it.
+// an orphan: the app offers to recover it. An import is written the same way under the
+// same lock, marked `importing`: never offered for recovery, and rolled back (deleted)
+// when its tab went away before it finished.
 import type { PackedRawRecords } from '../../live-capture/shared/raw-stream';
 import type { RecordingManifest } from '../shared/recording-file';
 
@@ -14,8 +16,9 @@ export interface SessionEntry {
   id: string;
   name: string;
   createdMs: number;
-  /** `recording` while captured (or left so by a crash), then `done`. */
-  state: 'recording' | 'done';
+  /** `recording` while captured (or left so by a crash), `importing` while an imported
+   * file's chunks are written, then `done`. */
+  state: 'recording' | 'importing' | 'done';
   /** The manifest so far (its `raw`/`frames` counts and checksums are filled in on export). */
   manifest: Omit<RecordingManifest, 'raw' | 'frames'> & { frames: Pick<RecordingManifest['frames'], 'layout'> };
   chunks: number;
@@ -116,13 +119,31 @@ export class RecordingStore {
     await done(tx);
   }
 
-  /** Holds the session's Web Lock until `release` resolves: while held, other tabs
-   * (and this one after a reload) see the session as live, not orphaned. */
-  holdLock(id: string, release: Promise<void>): void {
-    void navigator.locks?.request(lockName(id), () => release);
+  /** Takes the session's Web Lock and holds it until `release` resolves: while held,
+   * other tabs (and this one after a reload) see the session as live, not orphaned.
+   * Resolves once the lock is held, so nothing is written for the session before. */
+  holdLock(id: string, release: Promise<void>): Promise<void> {
+    const locks = navigator.locks;
+    if (!locks) return Promise.resolve();
+    return new Promise<void>((held, failed) => {
+      locks.request(lockName(id), () => (held(), release)).catch(failed);
+    });
   }
 
-  /** Sessions left `recording` by a tab that is gone (crash, reload, closed). */
+  /** Runs `fn` holding the session's lock if no tab holds it; answers false (and does
+   * not run it) when one does: the session is live in another tab. */
+  async #ifUnlocked(id: string, fn: () => Promise<void>): Promise<boolean> {
+    const locks = navigator.locks;
+    if (!locks) return fn().then(() => true);
+    return locks.request(lockName(id), { ifAvailable: true }, async (lock) => {
+      if (!lock) return false;
+      await fn();
+      return true;
+    });
+  }
+
+  /** Sessions left `recording` by a tab that is gone (crash, reload, closed). Imports
+   * are never among them. */
   async orphans(): Promise<SessionEntry[]> {
     const recording = (await this.list()).filter((s) => s.state === 'recording');
     if (recording.length === 0) return [];
@@ -130,17 +151,39 @@ export class RecordingStore {
     return recording.filter((s) => !held.has(lockName(s.id)));
   }
 
-  /** Marks an orphan as a finished, recovered session (everything stored is kept). */
+  /** Deletes imports whose tab went away before they finished (their lock is free);
+   * returns how many. */
+  async rollBackImports(): Promise<number> {
+    let n = 0;
+    for (const s of (await this.list()).filter((e) => e.state === 'importing')) {
+      if (await this.#ifUnlocked(s.id, () => this.delete(s.id))) n++;
+    }
+    return n;
+  }
+
+  /** Marks an orphan as a finished, recovered session (everything stored is kept).
+   * Refuses a session another tab holds (it is not an orphan after all). */
   async recover(id: string): Promise<SessionEntry> {
-    const entry = await this.get(id);
-    if (!entry) throw new Error(`recordings: no session ${id}`);
-    const recovered: SessionEntry = {
-      ...entry,
-      state: 'done',
-      manifest: { ...entry.manifest, recovered: true, duration_s: entry.lastUs / 1e6 },
-    };
-    await this.put(recovered);
+    let recovered: SessionEntry | undefined;
+    const free = await this.#ifUnlocked(id, async () => {
+      const entry = await this.get(id);
+      if (!entry) throw new Error(`recordings: no session ${id}`);
+      if (entry.state !== 'recording') throw new Error(`recordings: session ${id} is not an interrupted recording`);
+      recovered = { ...entry, state: 'done', manifest: { ...entry.manifest, recovered: true, duration_s: entry.lastUs / 1e6 } };
+      await this.put(recovered);
+    });
+    if (!free || !recovered) throw new Error('recordings: this recording is still being written by another tab');
     return recovered;
+  }
+
+  /** Deletes an orphan, unless another tab holds it after all. */
+  async discard(id: string): Promise<void> {
+    const free = await this.#ifUnlocked(id, async () => {
+      const entry = await this.get(id);
+      if (entry && entry.state !== 'recording') throw new Error(`recordings: session ${id} is not an interrupted recording`);
+      await this.delete(id);
+    });
+    if (!free) throw new Error('recordings: this recording is still being written by another tab');
   }
 }
 

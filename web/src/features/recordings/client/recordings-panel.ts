@@ -5,11 +5,11 @@
 import { h, setText } from '../../../commons/dom';
 import { t } from '../../../i18n';
 import type { CaptureSession } from '../../live-capture/client/capture-session';
-import { maybeGunzip } from '../../live-capture/client/demo-transport';
 import { timeOffset, type FrameLayout, type OpenOptions } from '../../live-capture/shared/pipeline-config';
 import type { FramesEvent } from '../../live-capture/client/capture-session';
 import { hasPose, poseFrames } from '../shared/pose-frames';
-import { RECORDING_EXTENSION } from '../shared/recording-file';
+import { RECORDING_EXTENSION, RECORDING_LIMITS, RecordingLimitError } from '../shared/recording-file';
+import { fetchBounded, gunzipBounded } from './bounded-read';
 import { PoseCompareView } from './pose-compare';
 import { EXPORT_FORMATS, exportRecording, download, share, type ExportFormat } from './exports';
 import type { Library, LoadedRecording } from './library';
@@ -50,6 +50,8 @@ export class RecordingsPanel {
   /** A recording opened read-only (from a URL), shown above the library. */
   #readOnly: LoadedRecording | undefined;
   #playing: { stop(): void } | undefined;
+  /** The re-processing running now. */
+  #reprocessing: AbortController | undefined;
 
   constructor(deps: RecordingsPanelDeps) {
     this.#d = deps;
@@ -106,8 +108,10 @@ export class RecordingsPanel {
     deps.recorder.stopped.on(() => void this.#afterStop());
   }
 
-  /** Runs once at start: offers to recover orphans, lists the library, opens `?session=`. */
+  /** Runs once at start: rolls back imports a closed tab left unfinished, offers to
+   * recover orphans, lists the library, opens `?session=`. */
   async init(sessionUrl?: string): Promise<void> {
+    await this.#d.library.store.rollBackImports().catch((e: unknown) => this.#showError(errorText(e)));
     await this.refresh();
     await this.#offerRecovery();
     if (sessionUrl) await this.openUrl(sessionUrl);
@@ -128,14 +132,30 @@ export class RecordingsPanel {
     this.#list.replaceChildren(...rows);
   }
 
+  /** Opens a recording from a link, read-only: within the file limits (size checked as
+   * it arrives), timed out when the link stalls, with progress and a Cancel button. */
   async openUrl(url: string): Promise<void> {
+    const controller = new AbortController();
+    const mb = (n: number) => `${(n / 1e6).toFixed(1)} MB`;
+    const progress = h('span', { 'data-testid': 'rec-url-progress' }, t('rec-opening-url', { url, loaded: mb(0) }));
+    const cancel = h('button', { type: 'button', id: 'rec-url-cancel', onclick: () => controller.abort(new DOMException('cancelled', 'AbortError')) }, t('rec-cancel'));
+    this.#status.dataset.state = 'opening';
+    this.#status.replaceChildren(progress, ' ', cancel);
     try {
-      const res = await fetch(url, { mode: 'cors' });
-      if (!res.ok) throw new Error(`HTTP ${res.status}`);
-      this.#readOnly = { ...(await this.#d.library.open(new Uint8Array(await res.arrayBuffer()))), readOnly: true };
+      const bytes = await fetchBounded(url, {
+        signal: controller.signal,
+        onProgress: (loaded, total) =>
+          setText(progress, total ? t('rec-opening-url-of', { url, loaded: mb(loaded), total: mb(total), percent: Math.round((100 * loaded) / total) }) : t('rec-opening-url', { url, loaded: mb(loaded) })),
+      });
+      const file = await gunzipBounded(bytes, { signal: controller.signal });
+      this.#readOnly = { ...(await this.#d.library.open(file, controller.signal)), readOnly: true };
       await this.refresh();
     } catch (e) {
-      this.#showError(t('rec-open-url-failed', { url, error: errorText(e) }));
+      if (controller.signal.aborted && (e as Error)?.name === 'AbortError') this.#showError(t('rec-open-url-cancelled', { url }));
+      else this.#showError(t('rec-open-url-failed', { url, error: errorText(e) }));
+    } finally {
+      this.#status.dataset.state = 'idle';
+      setText(this.#status, t('rec-idle'));
     }
   }
 
@@ -189,7 +209,7 @@ export class RecordingsPanel {
   async #resolveOrphan(id: string, keep: boolean): Promise<void> {
     try {
       if (keep) await this.#d.library.store.recover(id);
-      else await this.#d.library.store.delete(id);
+      else await this.#d.library.store.discard(id);
     } catch (e) {
       this.#showError(errorText(e));
     }
@@ -202,7 +222,11 @@ export class RecordingsPanel {
     const problems: string[] = [];
     for (const f of files) {
       try {
-        const bytes = await maybeGunzip(new Uint8Array(await f.arrayBuffer()));
+        // Refused before a byte is read when the file is over the limit.
+        if (f.size > RECORDING_LIMITS.fileBytes) {
+          throw new RecordingLimitError('fileBytes', `the file is ${Math.round(f.size / 2 ** 20)} MiB, over the limit of ${RECORDING_LIMITS.fileBytes / 2 ** 20} MiB`, 'file');
+        }
+        const bytes = await gunzipBounded(new Uint8Array(await f.arrayBuffer()));
         await this.#d.library.import(bytes);
       } catch (e) {
         problems.push(t('rec-import-failed', { file: f.name, error: errorText(e) }));
@@ -342,16 +366,34 @@ export class RecordingsPanel {
     this.#playing = { stop: () => cancelAnimationFrame(raf) };
   }
 
+  /** Re-processes a recording beside the recorded frames; Cancel stops it (its worker
+   * is stopped), a bad field stops it with the reason. */
   async #reprocess(rec: LoadedRecording): Promise<void> {
+    this.#reprocessing?.abort(new DOMException('cancelled', 'AbortError'));
+    const controller = new AbortController();
+    this.#reprocessing = controller;
     this.#poseCompare?.dispose();
     this.#poseCompare = undefined;
     this.#compare.hidden = false;
     this.#compare.dataset.state = 'running';
-    setText(this.#compare, t('rec-reprocessing', { name: rec.manifest.name }));
-    const result = await reprocess(rec, this.#d.reprocessBridge(), {
-      open: this.#d.reprocessOpen,
-      onProgress: (p) => setText(this.#compare, t('rec-reprocessing-progress', { percent: Math.round(p * 100) })),
-    });
+    const line = h('span', { 'data-testid': 'rec-reprocess-progress' }, t('rec-reprocessing', { name: rec.manifest.name }));
+    const cancel = h('button', { type: 'button', class: 'rec-reprocess-cancel', onclick: () => controller.abort(new DOMException('cancelled', 'AbortError')) }, t('rec-cancel'));
+    this.#compare.replaceChildren(line, ' ', cancel);
+    let result: Awaited<ReturnType<typeof reprocess>>;
+    try {
+      result = await reprocess(rec, this.#d.reprocessBridge(), {
+        signal: controller.signal,
+        open: this.#d.reprocessOpen,
+        onProgress: (p) => setText(line, t('rec-reprocessing-progress', { percent: Math.round(p * 100) })),
+      });
+    } catch (e) {
+      if (this.#reprocessing !== controller) return;
+      this.#compare.dataset.state = controller.signal.aborted ? 'cancelled' : 'failed';
+      setText(this.#compare, controller.signal.aborted ? t('rec-reprocess-cancelled', { name: rec.manifest.name }) : t('rec-reprocess-failed', { name: rec.manifest.name, error: errorText(e) }));
+      return;
+    } finally {
+      if (this.#reprocessing === controller) this.#reprocessing = undefined;
+    }
     const diffs = compareFrames(
       { layout: rec.manifest.frames.layout as FrameLayout, frames: rec.frames, offsetMs: rec.manifest.session_offset_ms },
       { layout: result.layout, frames: result.frames, offsetMs: 0 },
@@ -362,6 +404,7 @@ export class RecordingsPanel {
     this.#compare.dataset.frames = String(result.frameCount);
     this.#compare.replaceChildren(
       h('p', {}, t('rec-reprocessed', { frames: result.frameCount, recorded: rec.frames.length / stride, speed: result.speedX.toFixed(0), core: result.coreKind })),
+      result.gapsClamped ? h('p', { class: 'hint', 'data-testid': 'rec-reprocess-clamped' }, t('rec-reprocess-clamped', { gaps: result.gapsClamped, limit: RECORDING_LIMITS.gapS })) : '',
       h(
         'table',
         { class: 'rec-compare-table' },

@@ -7,6 +7,7 @@ import type { FrameLayout, OpenOptions, OpenResult, PipelineConfig } from '../..
 import type { CalibrationResult, CalibrationStep } from '../../calibration/shared/steps';
 import type { StepResult } from '../../live-capture/worker/pipeline';
 import { layoutRange, timeOffset } from '../../live-capture/shared/pipeline-config';
+import { checkSessionManifest, RECORDING_LIMITS, RecordingFileError } from '../shared/recording-file';
 import type { LoadedRecording } from './library';
 
 export interface ReprocessBridge {
@@ -24,35 +25,76 @@ export interface ReprocessResult {
   /** Recording length over wall time. */
   speedX: number;
   coreKind: string;
+  /** Gaps over `RECORDING_LIMITS.gapS` after which the core was opened afresh. */
+  gapsClamped: number;
 }
 
 /** Notifications per step: big enough that the worker crossing costs nothing. */
 const BATCH = 4000;
 
+/** Yields to the event loop (a macrotask: input and rendering get their turn). */
+const yieldToPage = () => new Promise<void>((resolve) => setTimeout(resolve, 0));
+
+/** Re-processes `rec`. Everything taken from the recording is checked first
+ * (`checkSessionManifest`: a bad calibration, restart or config field is a
+ * `RecordingFileError`, never a hang); the loop yields to the page after every step and
+ * stops with an AbortError when `signal` aborts. A stretch of more than
+ * `RECORDING_LIMITS.gapS` without notifications opens the core afresh after it (as a
+ * restart does) rather than making frames for all of it; the frames made are held to
+ * what the recording's length allows. */
 export async function reprocess(
   rec: LoadedRecording,
   bridge: ReprocessBridge,
   opts: { signal?: AbortSignal; config?: PipelineConfig; open?: OpenOptions; onProgress?: (fraction: number) => void } = {},
 ): Promise<ReprocessResult> {
   const signal = opts.signal ?? new AbortController().signal;
+  checkSessionManifest(rec.manifest);
   const config = opts.config ?? (rec.manifest.pipeline_config as unknown as PipelineConfig);
+  const { raw } = rec;
+  const n = raw.lengths.length;
+  if (raw.timesUs.length !== n || raw.links.length !== n) throw new RecordingFileError('the raw records disagree in length', 'raw.uipraw');
+  const offsets = new Uint32Array(n + 1);
+  for (let i = 0; i < n; i++) offsets[i + 1] = offsets[i]! + raw.lengths[i]!;
+  if (offsets[n] !== raw.bytes.length) throw new RecordingFileError('the raw records\' lengths disagree with their bytes', 'raw.uipraw');
+  for (let i = 0; i < n; i++) {
+    const t = raw.timesUs[i]!;
+    if (!(Number.isFinite(t) && t >= 0 && (i === 0 || t >= raw.timesUs[i - 1]!))) throw new RecordingFileError(`notification ${i} has time ${t} µs (times must be finite and never go back)`, 'raw.uipraw');
+  }
+  const gapUs = RECORDING_LIMITS.gapS * 1e6;
+  const durationS = n ? raw.timesUs[n - 1]! / 1e6 : 0;
+  const rate = config.model_rate_hz ?? 60;
+  // A frame per period over the notifications' span, plus a second's worth per (re)open
+  // (the core's clock starts with its first packet).
+  let maxFrames = Math.ceil((durationS + 1) * rate) + Math.ceil(rate);
   const t0 = performance.now();
+  signal.throwIfAborted();
   let opened = await bridge.open(signal, config, opts.open);
   const out: Float32Array[] = [];
   let total = 0;
+  let gapsClamped = 0;
   const keep = (r: StepResult) => {
-    if (r.frameCount > 0) (out.push(r.frames), (total += r.frames.length));
+    if (r.frameCount === 0) return;
+    out.push(r.frames);
+    total += r.frames.length;
+    if (total / opened.layout.stride > maxFrames) {
+      throw new RecordingFileError(`re-processing made more than ${maxFrames} frames for ${durationS.toFixed(1)} s at ${rate} Hz`, 'frames');
+    }
   };
-  const { raw } = rec;
-  const n = raw.lengths.length;
-  const offsets = new Uint32Array(n + 1);
-  for (let i = 0; i < n; i++) offsets[i + 1] = offsets[i]! + raw.lengths[i]!;
   const restarts = [...rec.manifest.restarts_us].sort((a, b) => a - b);
   const calibrations = [...rec.manifest.calibration].sort((a, b) => a.end_ms - b.end_ms);
   let i = 0;
   while (i < n) {
-    // Stop a batch at the next restart or the end of the next calibration window.
+    signal.throwIfAborted();
+    const before = { i, restarts: restarts.length, calibrations: calibrations.length };
+    // Stop a batch at the next restart, the end of the next calibration window, or the
+    // first gap over the limit.
     let end = Math.min(n, i + BATCH);
+    for (let k = i + 1; k < end; k++) {
+      if (raw.timesUs[k]! - raw.timesUs[k - 1]! > gapUs) {
+        end = k;
+        break;
+      }
+    }
     const nextRestart = restarts[0];
     const nextCal = calibrations[0];
     const limitUs = Math.min(nextRestart ?? Infinity, nextCal ? nextCal.end_ms * 1000 : Infinity);
@@ -70,12 +112,14 @@ export async function reprocess(
       };
       keep(await bridge.step(signal, batch, timesMs[timesMs.length - 1]!, false));
       opts.onProgress?.(end / n);
+      await yieldToPage();
     }
     i = end;
     const atUs = i < n ? raw.timesUs[i]! : Infinity;
     if (nextRestart !== undefined && atUs > nextRestart) {
       restarts.shift();
       opened = await bridge.open(signal, config, opts.open);
+      maxFrames += Math.ceil(rate);
     } else if (nextCal && atUs > nextCal.end_ms * 1000) {
       calibrations.shift();
       await bridge.calibrate(signal, nextCal.step as CalibrationStep, nextCal.start_ms, nextCal.end_ms);
@@ -83,8 +127,18 @@ export async function reprocess(
       // Nothing before the limit (it fell between records): drop it and go on.
       if (nextRestart !== undefined && nextRestart === limitUs) restarts.shift();
       else calibrations.shift();
+    } else if (i > 0 && i < n && raw.timesUs[i]! - raw.timesUs[i - 1]! > gapUs) {
+      // Past a long gap: a fresh core, as at a restart, so the gap makes no frames.
+      gapsClamped++;
+      opened = await bridge.open(signal, config, opts.open);
+      maxFrames += Math.ceil(rate);
+    }
+    // Every turn moves on (a record, a restart or a calibration): the loop always ends.
+    if (i === before.i && restarts.length === before.restarts && calibrations.length === before.calibrations) {
+      throw new RecordingFileError(`re-processing could not move past notification ${i}`, 'raw.uipraw');
     }
   }
+  signal.throwIfAborted();
   const frames = new Float32Array(total);
   let o = 0;
   for (const f of out) (frames.set(f, o), (o += f.length));
@@ -97,6 +151,7 @@ export async function reprocess(
     elapsedMs,
     speedX: durationMs / Math.max(elapsedMs, 1e-3),
     coreKind: opened.coreKind,
+    gapsClamped,
   };
 }
 
