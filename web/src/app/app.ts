@@ -13,6 +13,7 @@ import { WebBluetoothTransport } from '../features/live-capture/client/web-bluet
 import { unpackRecords } from '../features/live-capture/shared/raw-stream';
 import type { Transport } from '../features/live-capture/shared/transport';
 import { gunzipBounded } from '../features/recordings/client/bounded-read';
+import { RECORDING_LIMITS, RecordingLimitError } from '../features/recordings/shared/recording-file';
 import { Library, type LoadedRecording } from '../features/recordings/client/library';
 import { reprocess } from '../features/recordings/client/reprocess';
 import { Recorder } from '../features/recordings/client/recorder';
@@ -133,6 +134,10 @@ export function startApp(root: HTMLElement): void {
     demo: () => startDemo(),
     replay: (file) =>
       void run(async () => {
+        // Refused before a byte is read when the file is over the limit.
+        if (file.size > RECORDING_LIMITS.fileBytes) {
+          throw new RecordingLimitError('fileBytes', `${file.name} is ${Math.round(file.size / 2 ** 20)} MiB, over the limit of ${RECORDING_LIMITS.fileBytes / 2 ** 20} MiB`, 'file');
+        }
         const bytes = await gunzipBounded(new Uint8Array(await file.arrayBuffer()));
         // A .uiprec (a zip) replays its raw packets; anything else is read as a raw stream.
         if (bytes[0] === 0x50 && bytes[1] === 0x4b) return new ReplayTransport(unpackRecords((await library.open(bytes)).raw));

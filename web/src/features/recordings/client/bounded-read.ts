@@ -21,8 +21,9 @@ export interface BoundedReadOptions {
   onProgress?: (loaded: number, total: number | undefined) => void;
 }
 
-const tooBig = (what: string, bytes: number, max: number) =>
-  new RecordingLimitError('fileBytes', `${what} is over the limit of ${Math.round(max / 2 ** 20)} MiB (${bytes >= max ? 'more than ' : ''}${Math.round(bytes / 2 ** 20)} MiB)`, 'file');
+/** `bytes`: how much there is (declared), or undefined when reading stopped at the cap. */
+const tooBig = (what: string, max: number, bytes?: number) =>
+  new RecordingLimitError('fileBytes', `${what} is over the limit of ${Math.round(max / 2 ** 20)} MiB${bytes === undefined ? '' : ` (${Math.round(bytes / 2 ** 20)} MiB)`}`, 'file');
 
 /** Reads a stream to its end into one buffer, refusing more than `maxBytes` (stops
  * reading at once, so no more than that is ever held). */
@@ -43,7 +44,7 @@ async function readCapped(stream: ReadableStream<Uint8Array>, what: string, o: B
       o.signal?.throwIfAborted();
       if (next.done) break;
       loaded += next.value.length;
-      if (loaded > max) throw tooBig(what, loaded, max);
+      if (loaded > max) throw tooBig(what, max);
       parts.push(next.value);
       o.onProgress?.(loaded, total);
     }
@@ -82,7 +83,7 @@ export async function fetchBounded(url: string, o: BoundedReadOptions = {}): Pro
     const total = Number.isFinite(length) ? length : undefined;
     if (total !== undefined && total > max) {
       void res.body?.cancel().catch(() => undefined);
-      throw tooBig('the file', total, max);
+      throw tooBig('the file', max, total);
     }
     if (!res.body) return new Uint8Array(0);
     return await readCapped(res.body, 'the file', { ...o, signal: controller.signal, stallMs, maxBytes: max }, total);
@@ -94,9 +95,19 @@ export async function fetchBounded(url: string, o: BoundedReadOptions = {}): Pro
 }
 
 /** A `.gz` inflated (streaming, by the browser's DecompressionStream) and stopped as soon
- * as it passes the size cap; anything else is returned as it is. */
+ * as it passes the size cap or inflates more than `RECORDING_LIMITS.deflateRatio` times
+ * its size (a gzip bomb); anything else is returned as it is. */
 export async function gunzipBounded(bytes: Uint8Array, o: BoundedReadOptions = {}): Promise<Uint8Array> {
   if (bytes[0] !== 0x1f || bytes[1] !== 0x8b) return bytes;
+  const byRatio = Math.max(2 ** 20, bytes.length * RECORDING_LIMITS.deflateRatio);
+  const max = Math.min(o.maxBytes ?? RECORDING_LIMITS.fileBytes, byRatio);
   const stream = new Blob([bytes as BlobPart]).stream().pipeThrough(new DecompressionStream('gzip'));
-  return readCapped(stream, 'the inflated .gz file', o);
+  try {
+    return await readCapped(stream, 'the inflated .gz file', { ...o, maxBytes: max });
+  } catch (e) {
+    if (e instanceof RecordingLimitError && max === byRatio) {
+      throw new RecordingLimitError('deflateRatio', `the .gz file inflates more than ${RECORDING_LIMITS.deflateRatio}-fold (a gzip bomb?)`, 'file');
+    }
+    throw e;
+  }
 }
