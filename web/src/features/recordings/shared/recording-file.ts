@@ -394,7 +394,9 @@ function checkLayout(layout: Record<string, unknown>): asserts layout is FrameLa
   for (const [k, v] of Object.entries(layout)) {
     if (k === 'stride') continue;
     if (k === 'sensors' || k === 'pairs') {
-      if (!Array.isArray(v) || v.length > 64 || !v.every((n) => typeof n === 'string')) throw bad(`field ${k} is not a list of names`);
+      // Sensor names; pairs as [name, name].
+      const name = (n: unknown): boolean => typeof n === 'string' || (Array.isArray(n) && n.length <= 2 && n.every((x) => typeof x === 'string'));
+      if (!Array.isArray(v) || v.length > 64 || !v.every(name)) throw bad(`field ${k} is not a list of names`);
       continue;
     }
     const [offset, length] = typeof v === 'number' && k === 'time_s' ? [v, 1] : Array.isArray(v) && v.length === 2 ? v : [NaN, NaN];
