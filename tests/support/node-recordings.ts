@@ -8,7 +8,7 @@ import { Library, type LoadedRecording } from '../../web/src/features/recordings
 import type { ReprocessBridge } from '../../web/src/features/recordings/client/reprocess';
 import type { RecordingStore } from '../../web/src/features/recordings/client/recording-store';
 
-let ready: Promise<unknown> | undefined;
+let ready: Promise<{ memory: WebAssembly.Memory }> | undefined;
 
 /** A bridge over a fresh worker API (no worker: the calls run here), `signal` honoured
  * between calls as the page's bridge does. */
@@ -28,11 +28,13 @@ function nodeBridge() {
 /** Loads the wasm core once; returns a library (file reading only: no IndexedDB in Node)
  * and a re-processing bridge factory. */
 export async function nodeRecordings() {
-  await (ready ??= init({ module_or_path: readFileSync(new URL('../../web/src/wasm/pkg/uip_wasm_bg.wasm', import.meta.url)) }));
+  const exports = await (ready ??= init({ module_or_path: readFileSync(new URL('../../web/src/wasm/pkg/uip_wasm_bg.wasm', import.meta.url)) }));
   const library = new Library({} as RecordingStore, nodeBridge);
   return {
     library,
     wasm,
+    /** Size of the wasm memory, bytes (it grows, never shrinks). */
+    wasmMemoryBytes: () => exports.memory.buffer.byteLength,
     open: (bytes: Uint8Array): Promise<LoadedRecording> => library.open(bytes),
     reprocessBridge: (): ReprocessBridge => nodeBridge(),
   };

@@ -4,6 +4,7 @@
 // without bound before the limits; each must now be refused with a typed error naming
 // what is wrong (or, for gaps, clamped), fast.
 import { beforeAll, describe, expect, it } from 'vitest';
+import { withPoseFields } from '../../web/src/features/pose/shared/pose-layout';
 import { reprocess } from '../../web/src/features/recordings/client/reprocess';
 import { RECORDING_LIMITS, readRecordingFile, RecordingFileError, RecordingLimitError } from '../../web/src/features/recordings/shared/recording-file';
 import { FIXTURE, fixtureParts, freezeFile, gapFile, rawStream, recording, zerosDeflated, zip as zipParts } from '../support/hostile-files.mjs';
@@ -137,8 +138,15 @@ describe('hostile recordings', () => {
     }
   });
 
-  it('the raw-stream limits are one: the reader of the file and the core agree', () => {
+  it('the raw-stream limits are one, and a stream over it is refused before it enters wasm memory', async () => {
     expect(env.wasm.rawStreamMaxBytes()).toBe(RECORDING_LIMITS.rawStreamBytes);
+    const huge = new Uint8Array(RECORDING_LIMITS.rawStreamBytes + 1);
+    huge.set(rawStream(0));
+    const before = env.wasmMemoryBytes();
+    const e = await refusal(() => env.library.bridge.parseRawStream(new AbortController().signal, huge));
+    expect(e.name).toBe('RawStreamError');
+    expect(e.message).toMatch(/268435457 bytes exceeds the limit of 256 MiB/);
+    expect(env.wasmMemoryBytes()).toBe(before);
   });
 
   it('small items: the reserved flags byte, app, layout', async () => {
@@ -160,6 +168,11 @@ describe('hostile recordings', () => {
       expect(e, what).toBeInstanceOf(RecordingFileError);
       expect(e.message, what).toMatch(/frames\.layout/);
     }
+    // The core's own layout (sensor names, pairs as [name, name], pose fields) is taken.
+    const coreLayout = withPoseFields(JSON.parse(env.wasm.frameLayout()));
+    const twoFrames = new Float32Array(2 * coreLayout.stride).fill(0.5);
+    const real = await env.open(recording({ ...p, manifest: { ...p.manifest, frames: { ...p.manifest.frames, layout: coreLayout, stride: coreLayout.stride } }, frames: new Uint8Array(twoFrames.buffer) }));
+    expect(real.frames.length).toBe(2 * coreLayout.stride);
     // A frame time that is not a number (replay seeks by it).
     const frames = new Float32Array(p.frames.slice().buffer);
     frames[100 * 3] = NaN;
