@@ -64,7 +64,7 @@ before(async () => {
   app.links = await serveLinks();
   app.tmp = await mkdtemp(join(tmpdir(), 'uip-hostile-'));
   // Eager memory measurement: the answer at once, not at the next GC.
-  app.browser = await chromium.launch({ executablePath: CHROMIUM, headless: true, args: [...BASE_FLAGS, '--enable-blink-features=ForceEagerMeasureMemory'] });
+  app.browser = await chromium.launch({ executablePath: CHROMIUM, headless: true, args: [...BASE_FLAGS, '--enable-blink-features=ForceEagerMeasureMemory', '--js-flags=--expose-gc'] });
 });
 after(async () => {
   await app.browser?.close();
@@ -223,7 +223,7 @@ async function bigRecordingFile(page, n) {
   }, [[...FIXTURE], n]);
 }
 
-test('an import in one tab and a recovery in another leave both sessions whole; an import cut short is rolled back', async () => {
+test('an import in one tab and a recovery in another leave both sessions whole (and the import\'s memory is given back); an import cut short is rolled back', async (t) => {
   const { context, page: a } = await appPage(app.browser, `${app.server.url}?demo=0`);
   const errors = watchErrors(a);
   // An interrupted recording (its tab gone: no lock), one stored chunk.
@@ -237,6 +237,9 @@ test('an import in one tab and a recovery in another leave both sessions whole; 
   }, [...FIXTURE]);
   const notifications = 1_200_000; // 600 chunks
   await bigRecordingFile(a, notifications);
+  /** Page + worker memory after a collection, bytes. */
+  const settled = (page) => page.evaluate(async () => (globalThis.gc(), (await performance.measureUserAgentSpecificMemory()).bytes));
+  const memoryBefore = await settled(a);
   // Tab A imports it; tab B opens while the chunks are being written.
   await a.evaluate(() => {
     window.__import = globalThis.uip.library.import(window.__bigFile).then((e) => e.id);
@@ -253,6 +256,11 @@ test('an import in one tab and a recovery in another leave both sessions whole; 
   await b.click('#rec-recover-yes');
   await until(b, (id) => !!document.querySelector(`li[data-id="${id}"][data-recovered="true"]`), orphan, { what: 'orphan recovered' });
   const imported = await a.evaluate(() => window.__import);
+  // The file was parsed in a worker of its own, stopped after: its memory is back.
+  const memoryAfter = await settled(a);
+  const fileMB = (await a.evaluate(() => window.__bigFile.length)) / MB;
+  t.diagnostic(`page + worker memory ${(memoryBefore / MB).toFixed(0)} MB before the import of a ${fileMB.toFixed(0)} MB file, ${(memoryAfter / MB).toFixed(0)} MB after`);
+  assert.ok(memoryAfter - memoryBefore < 0.25 * fileMB * MB, `memory grew by ${((memoryAfter - memoryBefore) / MB).toFixed(0)} MB`);
   const check = await b.evaluate(async ([orphan, imported]) => {
     const { library } = globalThis.uip;
     const [o, i] = [await library.load(orphan), await library.load(imported)];
