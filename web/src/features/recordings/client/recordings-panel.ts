@@ -8,7 +8,7 @@ import type { CaptureSession } from '../../live-capture/client/capture-session';
 import { timeOffset, type FrameLayout, type OpenOptions } from '../../live-capture/shared/pipeline-config';
 import type { FramesEvent } from '../../live-capture/client/capture-session';
 import { hasPose, poseFrames } from '../shared/pose-frames';
-import { RECORDING_EXTENSION, RECORDING_LIMITS, RecordingLimitError } from '../shared/recording-file';
+import { checkSessionManifest, RECORDING_EXTENSION, RECORDING_LIMITS, RecordingFileError, RecordingLimitError } from '../shared/recording-file';
 import { fetchBounded, gunzipBounded } from './bounded-read';
 import { PoseCompareView } from './pose-compare';
 import { EXPORT_FORMATS, exportRecording, download, share, type ExportFormat } from './exports';
@@ -308,9 +308,14 @@ export class RecordingsPanel {
   /** Plays the recorded frames into the signal plot: play / pause, seek, speed. */
   #replay(rec: LoadedRecording): void {
     this.#playing?.stop();
+    // What replay reads (layout, frame times) is checked first, as re-processing does.
+    checkSessionManifest(rec.manifest);
     const layout = rec.manifest.frames.layout as FrameLayout;
     const stride = layout.stride;
     const count = Math.floor(rec.frames.length / stride);
+    for (let i = 0; i < count; i++) {
+      if (!Number.isFinite(rec.frames[i * stride + timeOffset(layout)]!)) throw new RecordingFileError(`frame ${i} has no time`, 'frames.f32');
+    }
     if (count === 0) throw new Error(t('rec-no-frames'));
     const tOff = timeOffset(layout);
     const t0 = rec.frames[tOff]!;
