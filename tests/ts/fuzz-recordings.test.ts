@@ -19,6 +19,7 @@ import { nodeRecordings } from '../support/node-recordings';
 const CASES = Number(process.env.UIP_FUZZ_CASES ?? 2000);
 const SEED = Number(process.env.UIP_FUZZ_SEED ?? 1);
 const CASE_LIMIT_MS = 2000;
+const NOTIFICATIONS = 60;
 
 /** mulberry32: a small seeded generator, so a failing case can be replayed by its seed. */
 function rng(seed: number) {
@@ -36,13 +37,15 @@ let env: Awaited<ReturnType<typeof nodeRecordings>>;
 let base: RecordingParts;
 beforeAll(async () => {
   env = await nodeRecordings();
-  // The fixture's first 120 notifications (2.4 s): every case re-processes quickly.
+  // The fixture's first 60 notifications (1.2 s) and 12 frames: every case is quick.
   const p = fixtureParts();
   let at = 8;
-  for (let i = 0; i < 120; i++) at += 7 + (p.raw[at + 5]! | (p.raw[at + 6]! << 8));
+  for (let i = 0; i < NOTIFICATIONS; i++) at += 7 + (p.raw[at + 5]! | (p.raw[at + 6]! << 8));
   p.raw = p.raw.slice(0, at);
-  p.manifest.raw.notifications = 120;
-  p.manifest.duration_s = 2.5;
+  p.manifest.raw.notifications = NOTIFICATIONS;
+  p.manifest.duration_s = 1.3;
+  p.frames = p.frames.slice(0, 12 * 4 * p.manifest.frames.stride);
+  p.manifest.frames.count = 12;
   base = p;
 });
 
@@ -99,7 +102,7 @@ function mutateBytes(bytes: Uint8Array, r: () => number, what: 'raw' | 'frames' 
   if (raw && kind < 0.85) {
     // A record header's time, link or length.
     let at = 8;
-    const target = Math.floor(r() * 120);
+    const target = Math.floor(r() * NOTIFICATIONS);
     for (let i = 0; i < target && at + 7 < out.length; i++) at += 7 + (out[at + 5]! | (out[at + 6]! << 8));
     if (at + 7 >= out.length) return out;
     const field = r();
@@ -136,10 +139,12 @@ function fuzzCase(seed: number): Uint8Array {
     m.raw.crc32 = crc32(raw);
     m.frames.crc32 = crc32(frames);
   }
+  // Entries deflated or stored, as a zip writer may choose.
+  const method = r() < 0.5 ? 8 : 0;
   const file = zip([
-    { name: 'manifest.json', data: Buffer.from(JSON.stringify(m) ?? 'null') },
-    { name: 'raw.uipraw', data: raw },
-    { name: 'frames.f32', data: frames },
+    { name: 'manifest.json', data: Buffer.from(JSON.stringify(m) ?? 'null'), method },
+    { name: 'raw.uipraw', data: raw, method },
+    { name: 'frames.f32', data: frames, method },
   ]);
   // The container itself, now and then.
   if (r() < 0.05) return mutateBytes(file, r, 'zip');
