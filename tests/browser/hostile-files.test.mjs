@@ -114,7 +114,7 @@ async function sampleMemory(page) {
   };
 }
 
-test('the freeze file is refused within 1 s; a stored session with bad calibration fails re-processing with the reason', async () => {
+test('the freeze file is refused within 1 s; a stored session with bad calibration fails re-processing with the reason', async (t) => {
   const { context, page } = await appPage(app.browser, `${app.server.url}?demo=0`);
   const errors = watchErrors(page);
   const t0 = Date.now();
@@ -137,6 +137,7 @@ test('the freeze file is refused within 1 s; a stored session with bad calibrati
   const reprocessMs = Date.now() - t1;
   assert.match(await page.textContent('[data-testid=rec-compare]'), /stopped: recording file: manifest field calibration\[0\] lacks start_ms and end_ms/);
   assert.ok(reprocessMs < 1000, `re-processing refused in ${reprocessMs} ms`);
+  t.diagnostic(`freeze file refused in ${ms} ms; re-processing of the bad session refused in ${reprocessMs} ms`);
   // The page is alive: it answers at once.
   assert.equal(await page.evaluate(() => 1 + 1), 2);
   assert.deepEqual(errors, []);
@@ -186,7 +187,7 @@ test('every bomb is refused with page + worker memory under 500 MB', async (t) =
   await context.close();
 });
 
-test('?session= links: a hanging one times out with a message, one over the cap is refused unread, a slow one shows progress and cancels', async () => {
+test('?session= links: a hanging one times out with a message, one over the cap is refused unread, a slow one shows progress and cancels', async (t) => {
   const link = (path) => `${app.server.url}?session=${encodeURIComponent(app.links.url + path)}`;
   const { context, page } = await appPage(app.browser, link('hang.uiprec'));
   const t0 = Date.now();
@@ -194,6 +195,7 @@ test('?session= links: a hanging one times out with a message, one over the cap 
   const hangMs = Date.now() - t0;
   assert.match(await page.textContent('[data-testid=rec-error]'), /Could not open the recording at .*hang\.uiprec: no data for 15 s \(the link timed out\)/);
   assert.ok(hangMs < 25_000, `timed out after ${hangMs} ms`);
+  t.diagnostic(`hanging link: message after ${hangMs} ms`);
 
   await page.goto(link('huge.uiprec'));
   await until(page, () => /over the limit/.test(document.querySelector('[data-testid=rec-error]')?.textContent ?? ''), null, { timeout: 15_000, what: 'huge link refused' });
