@@ -117,9 +117,15 @@ async function sampleMemory(page) {
 test('the freeze file is refused within 1 s; a stored session with bad calibration fails re-processing with the reason', async (t) => {
   const { context, page } = await appPage(app.browser, `${app.server.url}?demo=0`);
   const errors = watchErrors(page);
-  const t0 = Date.now();
+  // Timed in the page, from the file's arrival (the input's change event) to the message.
+  await page.evaluate(() => {
+    const input = document.querySelector('#rec-import-file');
+    input.addEventListener('change', () => (window.__changedAt = performance.now()), { capture: true });
+    const error = document.querySelector('[data-testid=rec-error]');
+    new MutationObserver(() => (window.__errorAt ??= error.textContent ? performance.now() : undefined)).observe(error, { childList: true, characterData: true, subtree: true });
+  });
   const text = await importRefused(page, { name: 'freeze.uiprec', mimeType: 'application/zip', buffer: Buffer.from(freezeFile()) }, 'freeze.uiprec');
-  const ms = Date.now() - t0;
+  const ms = await page.evaluate(() => window.__errorAt - window.__changedAt);
   assert.match(text, /freeze\.uiprec was not imported: recording file: manifest field calibration\[0\] lacks start_ms and end_ms/);
   assert.ok(ms < 1000, `refused in ${ms} ms`);
   // The same calibration in a session of the library (never through the file reader):
@@ -131,13 +137,18 @@ test('the freeze file is refused within 1 s; a stored session with bad calibrati
     await globalThis.uip.refresh();
     return entry.id;
   }, [...FIXTURE]);
-  const t1 = Date.now();
+  await page.evaluate((id) => {
+    const button = document.querySelector(`li[data-id="${id}"] button.rec-reprocess`);
+    button.addEventListener('click', () => (window.__clickedAt = performance.now()), { capture: true });
+    const compare = document.querySelector('[data-testid=rec-compare]');
+    new MutationObserver(() => compare.dataset.state === 'failed' && (window.__failedAt ??= performance.now())).observe(compare, { attributes: true });
+  }, id);
   await page.locator(`li[data-id="${id}"] button.rec-reprocess`).click();
   await until(page, () => document.querySelector('[data-testid=rec-compare]')?.dataset.state === 'failed', null, { timeout: 5000, what: 're-processing refused' });
-  const reprocessMs = Date.now() - t1;
+  const reprocessMs = await page.evaluate(() => window.__failedAt - window.__clickedAt);
   assert.match(await page.textContent('[data-testid=rec-compare]'), /stopped: recording file: manifest field calibration\[0\] lacks start_ms and end_ms/);
   assert.ok(reprocessMs < 1000, `re-processing refused in ${reprocessMs} ms`);
-  t.diagnostic(`freeze file refused in ${ms} ms; re-processing of the bad session refused in ${reprocessMs} ms`);
+  t.diagnostic(`freeze file refused ${ms.toFixed(0)} ms after it arrived; re-processing of the bad session refused ${reprocessMs.toFixed(0)} ms after the click`);
   // The page is alive: it answers at once.
   assert.equal(await page.evaluate(() => 1 + 1), 2);
   assert.deepEqual(errors, []);
@@ -242,11 +253,17 @@ test('an import in one tab and a recovery in another leave both sessions whole (
   /** Page + worker memory after a collection, bytes. */
   const settled = (page) => page.evaluate(async () => (globalThis.gc(), (await performance.measureUserAgentSpecificMemory()).bytes));
   const memoryBefore = await settled(a);
-  // Tab A imports it; tab B opens while the chunks are being written.
+  // Tab A imports it, held after its fifth chunk (the real store writes every chunk; the
+  // gate only decides when the sixth goes) so that tab B opens mid-import however fast
+  // or slow the machine is.
   await a.evaluate(() => {
+    const store = globalThis.uip.library.store;
+    const append = store.append.bind(store);
+    window.__gate = new Promise((r) => (window.__openGate = r));
+    store.append = async (entry, chunk) => (chunk.seq === 5 && (await window.__gate), append(entry, chunk));
     window.__import = globalThis.uip.library.import(window.__bigFile).then((e) => e.id);
   });
-  await untilAsync(a, () => globalThis.uip.library.store.list().then((l) => l.some((s) => s.state === 'importing' && s.chunks > 5)), 'import under way');
+  await untilAsync(a, () => globalThis.uip.library.store.list().then((l) => l.some((s) => s.state === 'importing' && s.chunks === 5)), 'import under way');
   const b = await context.newPage();
   const errorsB = watchErrors(b);
   await b.goto(`${app.server.url}?demo=0`);
@@ -257,7 +274,7 @@ test('an import in one tab and a recovery in another leave both sessions whole (
   assert.ok(during.some((s) => s.startsWith('importing')), `the import is still being written: ${during}`);
   await b.click('#rec-recover-yes');
   await until(b, (id) => !!document.querySelector(`li[data-id="${id}"][data-recovered="true"]`), orphan, { what: 'orphan recovered' });
-  const imported = await a.evaluate(() => window.__import);
+  const imported = await a.evaluate(() => (window.__openGate(), window.__import));
   // The file was parsed in a worker of its own, stopped after: its memory is back.
   const memoryAfter = await settled(a);
   const fileMB = (await a.evaluate(() => window.__bigFile.length)) / MB;
@@ -282,8 +299,11 @@ test('an import in one tab and a recovery in another leave both sessions whole (
 
   // An import whose tab closes halfway is rolled back by the next tab that opens, and
   // never offered for recovery.
-  await a.evaluate(() => void globalThis.uip.library.import(window.__bigFile).catch(() => undefined));
-  await untilAsync(a, () => globalThis.uip.library.store.list().then((l) => l.some((s) => s.state === 'importing' && s.chunks > 5)), 'second import under way');
+  await a.evaluate(() => {
+    window.__gate = new Promise(() => undefined); // never opens: the tab closes first
+    void globalThis.uip.library.import(window.__bigFile).catch(() => undefined);
+  });
+  await untilAsync(a, () => globalThis.uip.library.store.list().then((l) => l.some((s) => s.state === 'importing' && s.chunks === 5)), 'second import under way');
   await a.close();
   await b.reload();
   await b.getByTestId('recordings').waitFor();
