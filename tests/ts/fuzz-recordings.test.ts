@@ -161,7 +161,24 @@ it(`${CASES} fuzzed recordings: each read and re-processed or refused with a typ
   let worstMs = 0;
   let totalMs = 0;
   const t0 = performance.now();
+  const summary = (done: number) => ({
+    cases: done,
+    seed: SEED,
+    accepted,
+    refused: done - accepted,
+    refusals: Object.fromEntries([...refusals].sort((a, b) => b[1] - a[1])),
+    untyped: untyped.length,
+    over_limit: slow.length,
+    worst_ms: Math.round(worstMs),
+    mean_ms: +(totalMs / Math.max(done, 1)).toFixed(2),
+    wall_s: Math.round((performance.now() - t0) / 1000),
+  });
+  // A long run leaves its figures so far behind it every 2,000 cases.
+  const save = (done: number) =>
+    process.env.UIP_FUZZ_REPORT &&
+    writeFileSync(process.env.UIP_FUZZ_REPORT, JSON.stringify({ ...summary(done), finished: done === CASES, untyped_cases: untyped.slice(0, 50), slow_cases: slow.slice(0, 50) }, null, 1));
   for (let i = 0; i < CASES; i++) {
+    if (i > 0 && i % 2000 === 0) save(i);
     const seed = SEED * 1_000_003 + i;
     const file = fuzzCase(seed);
     const start = performance.now();
@@ -179,20 +196,9 @@ it(`${CASES} fuzzed recordings: each read and re-processed or refused with a typ
     worstMs = Math.max(worstMs, ms);
     if (ms > CASE_LIMIT_MS) slow.push(`seed ${seed}: ${ms.toFixed(0)} ms`);
   }
-  const report = {
-    cases: CASES,
-    seed: SEED,
-    accepted,
-    refused: CASES - accepted,
-    refusals: Object.fromEntries([...refusals].sort((a, b) => b[1] - a[1])),
-    untyped: untyped.length,
-    over_limit: slow.length,
-    worst_ms: Math.round(worstMs),
-    mean_ms: +(totalMs / CASES).toFixed(2),
-    wall_s: Math.round((performance.now() - t0) / 1000),
-  };
+  const report = summary(CASES);
   console.log(`recording fuzz: ${JSON.stringify(report)}`);
-  if (process.env.UIP_FUZZ_REPORT) writeFileSync(process.env.UIP_FUZZ_REPORT, JSON.stringify({ ...report, untyped_cases: untyped.slice(0, 50), slow_cases: slow.slice(0, 50) }, null, 1));
+  save(CASES);
   expect(untyped.slice(0, 10)).toEqual([]);
   expect(slow.slice(0, 10)).toEqual([]);
   // The run reached past the checksums into the core: some files were read and re-processed.
