@@ -214,8 +214,8 @@ export function createPipelineApi(loadModule: () => Promise<CoreModule>, loadPos
 
     /** Reads a raw stream file with the core's reader (independent of any session).
      * Throws `RawStreamError` (code `raw_stream`) naming what is wrong and where. */
-    async parseRawStream(file: Uint8Array, allowTruncated: boolean): Promise<PackedRawRecords> {
-      return parseRawStreamWith(await loaded(), file, allowTruncated);
+    async parseRawStream(file: Uint8Array, allowTruncated: boolean, maxRecords?: number): Promise<PackedRawRecords> {
+      return parseRawStreamWith(await loaded(), file, allowTruncated, maxRecords);
     },
 
     /** Writes records as a raw stream file with the core's writer. */
