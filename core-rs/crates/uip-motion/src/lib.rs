@@ -5,7 +5,9 @@
 //! browser (through `uip-wasm`) see the same poses:
 //!
 //! - BVH ([`import_bvh`]): CMU "Daz-friendly" (43 joints, 120 fps), CMU-named 31-joint,
-//!   Bandai Namco (22 joints, centimetres, 30 fps);
+//!   Bandai Namco (22 joints, centimetres, 30 fps), and any rig named as Mixamo, Unity,
+//!   Unreal or Blender/Rigify name theirs, in any length unit, position channels on any
+//!   joint; other rigs through a user [`JointMap`] ([`import_bvh_mapped`]);
 //! - CMU ASF/AMC ([`import_asf_amc`], 120 fps);
 //! - SMPL parameter arrays, AMASS-style ([`import_smpl`]; reading `.npz` is the
 //!   caller's business).
@@ -16,7 +18,7 @@
 //! with the floor at y = 0. See `retarget` for the method.
 //!
 //! Bad input is an error naming the file (and line for text) and the reason; a skeleton
-//! that matches no known joint map is rejected, never retargeted by guesswork.
+//! that no map fits is rejected with the joints it lacks, never retargeted by guesswork.
 //!
 //! [`quality::stance_stats`] measures how well the feet meet the floor; the binary
 //! `motion-import-report` imports every clip of the shared archives and writes
@@ -41,7 +43,7 @@ pub use asf::{parse_asf_amc, CMU_AMC_FPS};
 pub use bvh::parse_bvh;
 pub use error::{MotionError, MotionErrorKind};
 use glam::{DQuat, DVec3};
-pub use skeletons::SkeletonKind;
+pub use skeletons::{normalise as normalise_joint_name, JointMap, SkeletonKind, REQUIRED as REQUIRED_JOINTS};
 pub use smpl::{import_smpl, SmplParams, UpAxis};
 pub use source::{SourceClip, SourceJoint, SourceSkeleton};
 use uip_body::{Body, Pose, JOINT_COUNT};
@@ -143,10 +145,14 @@ impl LengthUnit {
     }
 }
 
-fn retarget_known(clip: &SourceClip, body: &Body) -> Result<Motion, MotionError> {
+/// Retarget with `joint_map` when given, else with the map the joint names identify.
+fn retarget_mapped(clip: &SourceClip, joint_map: Option<&JointMap>, body: &Body) -> Result<Motion, MotionError> {
     let names: Vec<&str> = clip.skeleton.joints.iter().map(|j| j.name.as_str()).collect();
-    let map = skeletons::identify(&names)
-        .map_err(|m| MotionError::new(&clip.source, None, MotionErrorKind::UnknownSkeleton(m)))?;
+    let map = match joint_map {
+        Some(m) => m.to_map(&names),
+        None => skeletons::identify(&names),
+    }
+    .map_err(|m| MotionError::new(&clip.source, None, MotionErrorKind::UnknownSkeleton(m)))?;
     retarget::retarget(clip, &map, body, DQuat::IDENTITY)
 }
 
@@ -154,14 +160,25 @@ fn canonical(source: &str) -> Result<Body, MotionError> {
     Body::canonical().map_err(|e| MotionError::new(source, None, MotionErrorKind::Degenerate(e.to_string())))
 }
 
-/// Import a BVH text (`source` names it in errors) onto the canonical body.
+/// Import a BVH text (`source` names it in errors) onto the canonical body, its
+/// skeleton recognised by its joint names (known skeletons and rig families, see
+/// `skeletons`).
 ///
 /// # Errors
-/// Parse errors with their line, [`MotionErrorKind::UnknownSkeleton`] for skeletons
-/// without a joint map.
+/// Parse errors with their line, [`MotionErrorKind::UnknownSkeleton`] (naming the
+/// missing joints) for skeletons no map fits.
 pub fn import_bvh(text: &str, source: &str) -> Result<Motion, MotionError> {
+    import_bvh_mapped(text, source, None)
+}
+
+/// [`import_bvh`] with a user joint map (`None`: recognise the skeleton by its names).
+///
+/// # Errors
+/// As [`import_bvh`]; with a map, [`MotionErrorKind::UnknownSkeleton`] when the file
+/// lacks a joint the map names.
+pub fn import_bvh_mapped(text: &str, source: &str, joint_map: Option<&JointMap>) -> Result<Motion, MotionError> {
     let clip = parse_bvh(text, source)?;
-    retarget_known(&clip, &canonical(source)?)
+    retarget_mapped(&clip, joint_map, &canonical(source)?)
 }
 
 /// Import a BVH file.
@@ -182,7 +199,7 @@ pub fn import_bvh_file(path: &Path) -> Result<Motion, MotionError> {
 /// Parse errors with file and line; unknown skeleton.
 pub fn import_asf_amc(asf: &str, asf_source: &str, amc: &str, amc_source: &str, fps: f64) -> Result<Motion, MotionError> {
     let clip = parse_asf_amc(asf, asf_source, amc, amc_source, fps)?;
-    retarget_known(&clip, &canonical(amc_source)?)
+    retarget_mapped(&clip, None, &canonical(amc_source)?)
 }
 
 /// Retarget an already parsed clip onto `body` (e.g. a body scaled to a user's height).
@@ -190,5 +207,5 @@ pub fn import_asf_amc(asf: &str, asf_source: &str, amc: &str, amc_source: &str, 
 /// # Errors
 /// Unknown skeleton, degenerate rest skeleton, no frames.
 pub fn retarget(clip: &SourceClip, body: &Body) -> Result<Motion, MotionError> {
-    retarget_known(clip, body)
+    retarget_mapped(clip, None, body)
 }

@@ -268,6 +268,36 @@ pub(crate) fn reference_lead_in(clip: &SourceClip, src: &[Option<usize>; JOINT_C
     if clip.frames() >= lead + clip.fps.ceil() as usize { lead } else { 0 }
 }
 
+/// Largest angle of the zero pose's spine from up, and of its legs from down, for the
+/// zero pose to count as a T- or A-pose (A-pose legs splay by ~10 deg).
+const UPRIGHT_MAX_DEG: f64 = 30.0;
+
+/// Whether the source's zero pose (zero channels, rest offsets) stands upright: pelvis
+/// to chest within [`UPRIGHT_MAX_DEG`] of up and each hip to ankle as far from down.
+/// A rig that bakes pre-rotations into its channels (Bandai Namco's folded zero pose)
+/// does not.
+fn zero_pose_upright(clip: &SourceClip, src: &[Option<usize>; JOINT_COUNT]) -> bool {
+    let joints = &clip.skeleton.joints;
+    let mut g = vec![DQuat::IDENTITY; joints.len()];
+    let mut p = vec![DVec3::ZERO; joints.len()];
+    for (i, j) in joints.iter().enumerate() {
+        if let Some(par) = j.parent {
+            p[i] = p[par] + g[par] * j.offset;
+            g[i] = g[par] * clip.rest_local[i];
+        } else {
+            g[i] = clip.rest_local[i];
+        }
+    }
+    let at = |j: Joint| src[j.index()].map(|i| p[i]);
+    let within = |a: Option<DVec3>, b: Option<DVec3>, dir: DVec3| match (a, b) {
+        (Some(a), Some(b)) => (b - a).try_normalize().is_some_and(|d| d.angle_between(dir).to_degrees() <= UPRIGHT_MAX_DEG),
+        _ => false,
+    };
+    within(at(Joint::Pelvis), at(Joint::Spine3), DVec3::Y)
+        && within(at(Joint::LHip), at(Joint::LAnkle), -DVec3::Y)
+        && within(at(Joint::RHip), at(Joint::RAnkle), -DVec3::Y)
+}
+
 /// Rotation whose x axis is `x` and whose y axis is `y` made orthogonal to it.
 fn frame(x: DVec3, y: DVec3) -> Option<DQuat> {
     let x = x.try_normalize()?;
@@ -332,14 +362,19 @@ pub(crate) fn retarget(clip: &SourceClip, map: &SkeletonMap, body: &Body, world:
     let mut src = [None; JOINT_COUNT];
     let mut smpl_of = vec![None; n];
     for j in Joint::ALL {
-        if let Some(name) = map.joints[j.index()] {
+        if let Some(name) = map.joints[j.index()].as_deref() {
             let i = clip.skeleton.find(name).ok_or_else(|| degenerate(clip, format!("joint {name} missing")))?;
             src[j.index()] = Some(i);
             smpl_of[i] = Some(j);
         }
     }
-    let s = match map.rest {
-        RestFrames::ZeroPose => clip.rest_local.clone(),
+    let rest = match map.rest {
+        RestFrames::Detect if zero_pose_upright(clip, &src) => RestFrames::ZeroPose,
+        RestFrames::Detect => RestFrames::SnappedMean,
+        r => r,
+    };
+    let s = match rest {
+        RestFrames::ZeroPose | RestFrames::Detect => clip.rest_local.clone(),
         RestFrames::SnappedMean => (0..n)
             .map(|i| clip.rest_local[i] * snapped_mean(clip.local_rotations.iter().map(|f| clip.rest_local[i].inverse() * f[i])))
             .collect(),
@@ -375,7 +410,7 @@ pub(crate) fn retarget(clip: &SourceClip, map: &SkeletonMap, body: &Body, world:
                 }
             }
             Align::Keep => r_ref[i],
-            Align::BoneIfSnapped(_) if map.rest == RestFrames::ZeroPose => r_ref[i],
+            Align::BoneIfSnapped(_) if rest == RestFrames::ZeroPose => r_ref[i],
             Align::Bone(cands) | Align::BoneIfSnapped(cands) => {
                 let dir = ctx.direction(i, cands).or_else(|| {
                     let e = clip.skeleton.joints[i].end_site?;
