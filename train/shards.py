@@ -162,12 +162,17 @@ class HeadingAugment:
     rate_deg_s: float = 0.5
 
     def __call__(self, model_input: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        yaw = self.draw(len(model_input), rng)
+        return model_input if yaw is None else heading_error(model_input, yaw).astype(np.float32)
+
+    def draw(self, frames: int, rng: np.random.Generator) -> np.ndarray | None:
+        """The (frames, 6) heading errors of one window, degrees, or None (no error)."""
         if self.prob <= 0 or rng.random() >= self.prob:
-            return model_input
-        t = np.arange(len(model_input)) / FPS
+            return None
+        t = np.arange(frames) / FPS
         o = rng.uniform(-self.offset_deg, self.offset_deg, N_SENSORS)
         r = rng.uniform(-self.rate_deg_s, self.rate_deg_s, N_SENSORS)
-        return heading_error(model_input, o[None] + t[:, None] * r[None]).astype(np.float32)
+        return o[None] + t[:, None] * r[None]
 
 
 class WindowSampler:
@@ -178,10 +183,19 @@ class WindowSampler:
     their own batches of `short_len` frames, one such batch for every long one in the ratio
     of their frames, so every frame of the split is seen. Clips under `short_len` are
     skipped. With probability `drop_node_prob` a window loses one limb node's distances, so
-    the model sees what a silent UWB radio gives; `heading` adds heading errors."""
+    the model sees what a silent UWB radio gives; `heading` adds heading errors.
+
+    Sharded by rank for DistributedDataParallel: every rank draws the whole batch of
+    `batch_size` windows from the same seed (the draws are cheap) and builds only its own
+    `batch_size / world` of them, so `world` ranks together train on exactly the batch
+    one process would."""
 
     def __init__(self, clips: list[Clip], seq_len: int, batch_size: int, seed: int, drop_node_prob: float = 0.0,
-                 device="cpu", short_len: int | None = None, heading: HeadingAugment | None = None):
+                 device="cpu", short_len: int | None = None, heading: HeadingAugment | None = None,
+                 rank: int = 0, world: int = 1):
+        if batch_size % world:
+            raise ShardError(f"batch_size {batch_size} does not split into {world} equal per-rank batches")
+        self.mine = range(rank * batch_size // world, (rank + 1) * batch_size // world)
         self.short_len = min(seq_len, short_len or max(1, seq_len // 2))
         self.long = [c for c in clips if c.frames >= seq_len]
         self.short = [c for c in clips if self.short_len <= c.frames < seq_len]
@@ -208,13 +222,18 @@ class WindowSampler:
         short = self.p_long_clip is None or (self.p_short_clip is not None and self.rng.random() < self.p_short)
         clips, p, length = (self.short, self.p_short_clip, self.short_len) if short else (self.long, self.p_long_clip, self.seq_len)
         windows = []
-        for c in self.rng.choice(len(clips), self.batch_size, p=p):
+        for i, c in enumerate(self.rng.choice(len(clips), self.batch_size, p=p)):
             clip = clips[c]
             s = int(self.rng.integers(0, clip.frames - length + 1))
+            drop = int(self.rng.choice(LIMB_NODES)) if self.rng.random() < self.drop else None
+            yaw = self.heading.draw(length, self.rng)
+            if i not in self.mine:
+                continue
             w = {k: clip.data[k][s:s + length] for k in TRAIN_KEYS}
-            if self.rng.random() < self.drop:
-                w["model_input"] = drop_node_distances(w["model_input"], int(self.rng.choice(LIMB_NODES)))
-            w["model_input"] = self.heading(w["model_input"], self.rng)
+            if drop is not None:
+                w["model_input"] = drop_node_distances(w["model_input"], drop)
+            if yaw is not None:
+                w["model_input"] = heading_error(w["model_input"], yaw).astype(np.float32)
             windows.append(w)
         return to_batch(windows, self.device)
 

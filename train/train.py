@@ -1,6 +1,7 @@
 """Trains the pose models: the full UIP network and its two ablations, one after the other.
 
     python -m train.train --config train/configs/full.py [--key=value ...]
+    torchrun --nproc_per_node=N [--nnodes=M --rdzv-endpoint=HOST:PORT] -m train.train --config ...
 
 Settings: the TrainConfig dataclass below (every default commented), then the config
 file (top-level assignments of its field names), then `--key=value`; unknown keys and
@@ -9,6 +10,14 @@ values of the wrong type are rejected. Each model trains into
 (lowest validation loss), `log.jsonl` and `wall_time.json`. Every checkpoint holds the
 resolved config, the model args, the git SHA, the step and the best validation loss.
 Validation clips are carved out of the *train* split; the test split is never read here.
+
+Under torchrun (WORLD_SIZE > 1) the same command trains with DistributedDataParallel:
+`batch_size` is the global batch, each rank builds its share of the very windows one
+process would draw (shards.WindowSampler), gradients are averaged over ranks (gloo on
+CPU, NCCL on CUDA), validation windows are split over ranks, and rank 0 alone writes
+checkpoints (atomically) and logs. After a crash of any rank, rerunning the command (or
+torchrun's `--max-restarts`) resumes every rank from the last `ckpt.pt`, the window
+sampler's random state included.
 """
 
 from __future__ import annotations
@@ -16,14 +25,18 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
 import subprocess
 import sys
 import time
+from contextlib import nullcontext
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
+import torch.distributed as dist
+from torch.nn.parallel import DistributedDataParallel
 
 from train.model import ModelConfig, ModelKind, UIPModel, effective_args, pose_losses, warm_start
 from train.smoothing import select as select_pose_smoothing
@@ -41,7 +54,8 @@ class TrainConfig:
     data_dir: str = "train/data/train"  # the train split's shards; validation is carved out of it
     out_dir: str = "train/runs"
     seed: int = 1337  # model init and window sampling
-    device: str = "auto"  # "auto": CUDA when present, else CPU
+    device: str = "auto"  # "auto": CUDA when present, else CPU; "cuda", "cpu" (under torchrun: cuda:LOCAL_RANK)
+    bf16: bool = True  # on CUDA: forward and loss under bf16 autocast (weights and Adam stay float32); CPU: float32
     init_from: str = ""  # a checkpoint (usually IMU only's best.pt) each model starts from (model.warm_start);
     # "": random init. Read only when the run has no ckpt.pt yet
     new_lr_scale: float = 1.0  # learning-rate factor of the tensors init_from does not hold (UIP's DA-GCN)
@@ -128,8 +142,10 @@ def parse_config(argv: list[str]) -> TrainConfig:
         elif a.startswith("--") and "=" in a:
             k, v = a[2:].split("=", 1)
             put(k, v, "command line")
+        elif a.startswith("--") and args and not args[0].startswith("--"):
+            put(a[2:], args.pop(0), "command line")  # --key value
         else:
-            raise SystemExit(f"unexpected argument {a!r}: use --config FILE and --key=value")
+            raise SystemExit(f"unexpected argument {a!r}: use --config FILE and --key=value (or --key value)")
     for m in cfg.models.split(",") + ([cfg.pose_smoothing_vs] if cfg.pose_smoothing_vs else []):
         ModelKind(m)  # raises on an unknown model kind
     return cfg
@@ -153,24 +169,86 @@ def total_loss(terms: dict[str, torch.Tensor], cfg: TrainConfig) -> torch.Tensor
     return cfg.w_pos * terms["pos"] + cfg.w_rot * terms["rot"] + cfg.w_contact * terms["contact"] + cfg.w_vel * terms["vel"]
 
 
+@dataclass(frozen=True)
+class Ranks:
+    """This process's place among the torchrun workers (rank 0 of 1 without torchrun)."""
+    rank: int = 0
+    world: int = 1
+    local_rank: int = 0
+
+    @property
+    def main(self) -> bool:  # the one that writes checkpoints, logs and prints
+        return self.rank == 0
+
+    def mean(self, values: dict[str, float], device) -> dict[str, float]:
+        """Mean over ranks of each value (one all-reduce); as is with one process."""
+        if self.world == 1:
+            return values
+        t = torch.tensor(list(values.values()), dtype=torch.float64, device=device)
+        dist.all_reduce(t)
+        return dict(zip(values, (t / self.world).tolist()))
+
+    def agree(self, value: float, device) -> float:
+        """Rank 0's value on every rank: decisions taken from wall time must be the same everywhere."""
+        if self.world == 1:
+            return value
+        t = torch.tensor([value], dtype=torch.float64, device=device)
+        dist.broadcast(t, 0)
+        return float(t.item())
+
+
+def init_ranks(cfg: TrainConfig) -> tuple[Ranks, torch.device]:
+    """Joins the torchrun process group (env:// rendezvous) when WORLD_SIZE > 1."""
+    cuda = cfg.device.startswith("cuda") or (cfg.device == "auto" and torch.cuda.is_available())
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    ranks = Ranks(int(os.environ.get("RANK", "0")), world, int(os.environ.get("LOCAL_RANK", "0")))
+    if world > 1 and not dist.is_initialized():
+        if cuda:
+            torch.cuda.set_device(ranks.local_rank)
+        # The rendezvous store's keys carry the restart count: after torchrun's
+        # --max-restarts restarted the workers, the agent's store still held the dead
+        # workers' gloo addresses, and the new ranks tried to connect to them.
+        agent = os.environ.get("TORCHELASTIC_USE_AGENT_STORE") == "True"
+        store = dist.TCPStore(os.environ["MASTER_ADDR"], int(os.environ["MASTER_PORT"]), world,
+                              is_master=ranks.rank == 0 and not agent)
+        attempt = os.environ.get("TORCHELASTIC_RESTART_COUNT", "0")
+        dist.init_process_group("nccl" if cuda else "gloo", store=dist.PrefixStore(f"uip/attempt-{attempt}", store),
+                                rank=ranks.rank, world_size=world)
+    if cuda and world > 1:
+        device = torch.device(f"cuda:{ranks.local_rank}")  # one GPU per rank
+    else:
+        device = torch.device(("cuda" if cuda else "cpu") if cfg.device == "auto" else cfg.device)
+    return ranks, device
+
+
 @torch.no_grad()
-def validate(model: UIPModel, batches: list[dict], cfg: TrainConfig) -> dict[str, float]:
+def validate(model: UIPModel, batches: list[dict], cfg: TrainConfig, ranks: Ranks = Ranks(), amp=nullcontext) -> dict[str, float]:
+    """Mean loss terms over `batches`; under torchrun each rank takes every world-th batch."""
     model.eval()
     sums: dict[str, float] = {}
-    for batch in batches:
-        out, _ = model(batch["model_input"])
-        terms = pose_losses(out, batch, cfg.dist_lambda, cfg.pos_l2)
-        terms["loss"] = total_loss(terms, cfg)
+    for batch in batches[ranks.rank::ranks.world]:
+        with amp():
+            out, _ = model(batch["model_input"])
+            terms = pose_losses(out, batch, cfg.dist_lambda, cfg.pos_l2)
+            terms["loss"] = total_loss(terms, cfg)
         for k, v in terms.items():
             sums[k] = sums.get(k, 0.0) + float(v) / len(batches)
     model.train()
+    if ranks.world > 1:
+        t = torch.tensor([sums.get(k, 0.0) for k in VAL_TERMS], dtype=torch.float64, device=batches[0]["model_input"].device)
+        dist.all_reduce(t)
+        sums = dict(zip(VAL_TERMS, t.tolist()))
     return sums
 
 
-def train_one(cfg: TrainConfig, kind: str, train_clips, val_clips, device) -> Path:
+VAL_TERMS = ("leaf_err", "pos", "rot", "contact", "vel", "loss")  # pose_losses' terms and their total
+
+
+def train_one(cfg: TrainConfig, kind: str, train_clips, val_clips, device, ranks: Ranks = Ranks()) -> Path:
     """Trains (or resumes) one model; returns its run directory."""
     run_dir = repo_path(cfg.out_dir) / cfg.name / kind
     run_dir.mkdir(parents=True, exist_ok=True)
+    say = print if ranks.main else (lambda *a, **k: None)
     torch.manual_seed(cfg.seed)
     margs = model_config(cfg, kind)
     model = UIPModel(margs).to(device)
@@ -187,17 +265,22 @@ def train_one(cfg: TrainConfig, kind: str, train_clips, val_clips, device) -> Pa
         model.load_state_dict(ck["model"])
         opt.load_state_dict(ck["optimizer"])
         step, best, elapsed = ck["step"], ck["best_val_loss"], ck["elapsed_s"]
-        print(f"[{kind}] resuming from step {step} (best val {best:.4f})")
+        say(f"[{kind}] resuming from step {step} (best val {best:.4f})")
     elif src is not None:
         done = warm_start(model, src["model"])
-        print(f"[{kind}] warm start from {cfg.init_from} (step {src['step']}, {src['model_args']['kind']}): "
+        say(f"[{kind}] warm start from {cfg.init_from} (step {src['step']}, {src['model_args']['kind']}): "
               + ", ".join(f"{len(v)} {k}" for k, v in done.items()))
-    # Dropout masks from here on depend on the seed and step only, not on how many tensors
-    # this model kind initialised: warm-started models of every kind then see the same ones.
-    torch.manual_seed(cfg.seed + 1 + step)
+    # Dropout masks from here on depend on the seed, step and rank only, not on how many
+    # tensors this model kind initialised: warm-started models of every kind then see the same ones.
+    torch.manual_seed(cfg.seed + 1 + step + 1_000_003 * ranks.rank)
     heading = HeadingAugment(cfg.heading_prob, cfg.heading_offset_deg, cfg.heading_rate_deg_s)
     sampler = WindowSampler(train_clips, cfg.seq_len, cfg.batch_size, cfg.seed + step, cfg.drop_node_prob, device,
-                            heading=heading)
+                            heading=heading, rank=ranks.rank, world=ranks.world)
+    if step > 0 and "sampler_rng" in ck:  # the windows an uninterrupted run would have drawn next
+        sampler.rng.bit_generator.state = ck["sampler_rng"]
+    net = model if ranks.world == 1 else DistributedDataParallel(
+        model, device_ids=[device.index] if device.type == "cuda" else None)
+    amp = ((lambda: torch.autocast("cuda", dtype=torch.bfloat16)) if cfg.bf16 and device.type == "cuda" else nullcontext)
     steps_per_epoch = cfg.steps_per_epoch or max(1, sampler.frames // (cfg.batch_size * cfg.seq_len))
     fitted = False
     if step > 0:  # resumed: keep the epoch length the run was fitted to
@@ -208,38 +291,45 @@ def train_one(cfg: TrainConfig, kind: str, train_clips, val_clips, device) -> Pa
     if not val_batches:
         raise SystemExit(f"no validation clip has {cfg.seq_len} frames: lower seq_len or raise val_fraction")
     n_params = sum(p.numel() for p in model.parameters())
-    print(f"[{kind}] {n_params:,} parameters, {sampler.frames:,} train frames in {len(sampler.clips)} clips "
-          f"({len(sampler.short)} shorter than {cfg.seq_len} in {sampler.short_len}-frame windows, "
-          f"{sampler.skipped} shorter skipped), {steps_per_epoch} steps/epoch, {total_steps} steps")
+    say(f"[{kind}] {n_params:,} parameters, {sampler.frames:,} train frames in {len(sampler.clips)} clips "
+        f"({len(sampler.short)} shorter than {cfg.seq_len} in {sampler.short_len}-frame windows, "
+        f"{sampler.skipped} shorter skipped), {steps_per_epoch} steps/epoch, {total_steps} steps"
+        + (f", {ranks.world} ranks of {cfg.batch_size // ranks.world} windows" if ranks.world > 1 else ""))
 
     def save(path: Path):
+        if not ranks.main:
+            return
+        tmp = path.with_suffix(".tmp")  # a crash while writing leaves the last checkpoint whole
         torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "model_args": asdict(margs),
                     "config": asdict(cfg), "git": git_sha(), "step": step, "best_val_loss": best, "elapsed_s": elapsed,
-                    "steps_per_epoch": steps_per_epoch, "fitted": fitted, "n_params": n_params}, path)
+                    "steps_per_epoch": steps_per_epoch, "fitted": fitted, "n_params": n_params,
+                    "sampler_rng": sampler.rng.bit_generator.state, "world_size": ranks.world}, tmp)
+        os.replace(tmp, path)
 
-    log = open(run_dir / "log.jsonl", "a")
+    log = open(run_dir / "log.jsonl", "a") if ranks.main else open(os.devnull, "w")
     t_start, t_log, budget_s = time.time() - elapsed, time.time(), cfg.time_budget_min * 60
     t_here, step_here = time.time(), step  # this invocation, for the speed estimate
     model.train()
     while step < total_steps:
         if budget_s > 0 and not fitted and step - step_here == cfg.fit_after_steps:
             # Fit the schedule into the budget: the measured speed gives the steps that fit.
-            rate = (time.time() - t_here) / cfg.fit_after_steps  # s/step
-            fit = step + int(0.97 * (budget_s - elapsed) / rate)
+            rate = ranks.agree((time.time() - t_here) / cfg.fit_after_steps, device)  # s/step, rank 0's
+            fit = step + int(0.97 * (budget_s - ranks.agree(elapsed, device)) / rate)
             if fit < total_steps:
                 steps_per_epoch = max(1, fit // cfg.epochs)
                 total_steps = cfg.epochs * steps_per_epoch
                 eval_interval = cfg.eval_interval or steps_per_epoch
             fitted = True
-            print(f"[{kind}] {rate:.3f} s/step: {cfg.epochs} epochs of {steps_per_epoch} steps "
+            say(f"[{kind}] {rate:.3f} s/step: {cfg.epochs} epochs of {steps_per_epoch} steps "
                   f"({total_steps * rate / 60:.0f} min) fit the {cfg.time_budget_min} min budget")
         lr = cfg.lr * cfg.lr_decay ** ((step // steps_per_epoch) // cfg.lr_decay_epochs)
         for g in opt.param_groups:
             g["lr"] = lr * g["lr_scale"]
         batch = sampler.sample()
-        out, _ = model(batch["model_input"])
-        terms = pose_losses(out, batch, cfg.dist_lambda, cfg.pos_l2)
-        loss = total_loss(terms, cfg)
+        with amp():
+            out, _ = net(batch["model_input"])
+            terms = pose_losses(out, batch, cfg.dist_lambda, cfg.pos_l2)
+            loss = total_loss(terms, cfg)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
@@ -250,28 +340,31 @@ def train_one(cfg: TrainConfig, kind: str, train_clips, val_clips, device) -> Pa
             ms = 1000 * (time.time() - t_log) / (cfg.log_interval if step > 1 else 1)
             t_log = time.time()
             eta = (total_steps - step) * ms / 1000 / 60
-            parts = " ".join(f"{k} {v.item():.4f}" for k, v in terms.items())
-            print(f"[{kind}] step {step}/{total_steps} epoch {step // steps_per_epoch} loss {loss.item():.4f} ({parts}) "
-                  f"lr {lr:.2e} {ms:.0f} ms/step eta {eta:.1f} min", flush=True)
-            log.write(json.dumps({"step": step, "loss": loss.item(), **{k: v.item() for k, v in terms.items()},
-                                  "lr": lr, "elapsed_s": elapsed}) + "\n")
-        over_budget = budget_s > 0 and elapsed > budget_s
+            # the global batch's loss: the mean of the ranks' equal shares
+            terms_now = ranks.mean({"loss": loss.item(), **{k: v.item() for k, v in terms.items()}}, device)
+            parts = " ".join(f"{k} {v:.4f}" for k, v in terms_now.items() if k != "loss")
+            say(f"[{kind}] step {step}/{total_steps} epoch {step // steps_per_epoch} loss {terms_now['loss']:.4f} ({parts}) "
+                f"lr {lr:.2e} {ms:.0f} ms/step eta {eta:.1f} min", flush=True)
+            log.write(json.dumps({"step": step, **terms_now, "lr": lr, "elapsed_s": elapsed}) + "\n")
+            log.flush()
+        over_budget = budget_s > 0 and ranks.agree(float(elapsed > budget_s), device) > 0
         if step % eval_interval == 0 or step == total_steps or over_budget:
-            val = validate(model, val_batches, cfg)
+            val = validate(model, val_batches, cfg, ranks, amp)
             if val["loss"] < best or not cfg.best_by_val:
                 best = val["loss"]
                 save(run_dir / "best.pt")
             save(run_dir / "ckpt.pt")
-            print(f"[{kind}] step {step} val " + " ".join(f"{k} {v:.4f}" for k, v in val.items()) + f" (best {best:.4f})")
+            say(f"[{kind}] step {step} val " + " ".join(f"{k} {v:.4f}" for k, v in val.items()) + f" (best {best:.4f})")
             log.write(json.dumps({"step": step, "val": val, "elapsed_s": elapsed}) + "\n")
             log.flush()
         if over_budget:
-            print(f"[{kind}] time budget of {cfg.time_budget_min} min reached at step {step}: stopping")
+            say(f"[{kind}] time budget of {cfg.time_budget_min} min reached at step {step}: stopping")
             break
     log.close()
-    (run_dir / "wall_time.json").write_text(json.dumps({
-        "model": kind, "wall_s": round(elapsed, 1), "steps": step, "s_per_step": round(elapsed / max(step, 1), 4),
-        "device": str(device), "threads": torch.get_num_threads(), "git": git_sha()}, indent=1))
+    if ranks.main:
+        (run_dir / "wall_time.json").write_text(json.dumps({
+            "model": kind, "wall_s": round(elapsed, 1), "steps": step, "s_per_step": round(elapsed / max(step, 1), 4),
+            "device": str(device), "threads": torch.get_num_threads(), "ranks": ranks.world, "git": git_sha()}, indent=1))
     return run_dir
 
 
@@ -286,26 +379,33 @@ def _chunks(items: list, n: int) -> list[list]:
 
 def main(argv: list[str] | None = None) -> list[Path]:
     cfg = parse_config(sys.argv[1:] if argv is None else argv)
-    device = torch.device("cuda" if cfg.device == "auto" and torch.cuda.is_available() else
-                          ("cpu" if cfg.device == "auto" else cfg.device))
+    ranks, device = init_ranks(cfg)
+    say = print if ranks.main else (lambda *a, **k: None)
     torch.set_num_threads(cfg.threads)
     np.random.seed(cfg.seed)
     data_dir = repo_path(cfg.data_dir)
     clips = load_split(data_dir, EVAL_KEYS)  # the evaluation's keys too: the low-pass choice evaluates the validation clips
     train_clips, val_clips = split_train_val(clips, cfg.val_fraction, cfg.seed)
-    print(f"{len(train_clips)} train / {len(val_clips)} validation clips from {data_dir} on {device}")
+    say(f"{len(train_clips)} train / {len(val_clips)} validation clips from {data_dir} on {device}"
+        + (f", rank 0 of {ranks.world}" if ranks.world > 1 else ""))
     t0 = time.time()
-    runs = [train_one(cfg, kind, train_clips, val_clips, device) for kind in cfg.models.split(",")]
-    total = {"models": cfg.models, "wall_s": round(time.time() - t0, 1), "note": "this invocation (resumed runs count only their remaining part)"}
-    (runs[0].parent / "wall_time.json").write_text(json.dumps(total, indent=1))
-    print(f"done in {total['wall_s'] / 60:.1f} min: " + ", ".join(str(r) for r in runs))
-    if cfg.pose_smoothing_vs:
-        select_pose_smoothing(runs[0].parent, cfg.models.split(","), cfg.pose_smoothing_vs, val_clips)
+    runs = [train_one(cfg, kind, train_clips, val_clips, device, ranks) for kind in cfg.models.split(",")]
+    if ranks.main:
+        total = {"models": cfg.models, "wall_s": round(time.time() - t0, 1), "ranks": ranks.world,
+                 "note": "this invocation (resumed runs count only their remaining part)"}
+        (runs[0].parent / "wall_time.json").write_text(json.dumps(total, indent=1))
+        say(f"done in {total['wall_s'] / 60:.1f} min: " + ", ".join(str(r) for r in runs))
+        if cfg.pose_smoothing_vs:
+            select_pose_smoothing(runs[0].parent, cfg.models.split(","), cfg.pose_smoothing_vs, val_clips)
+    if ranks.world > 1:
+        dist.barrier()  # the others wait for rank 0's files before a `then` stage reads them
     if cfg.then:
-        print(f"then {cfg.then}")
+        say(f"then {cfg.then}")
         runs += main(["--config", str(repo_path(cfg.then))])
     return runs
 
 
 if __name__ == "__main__":
     main()
+    if dist.is_initialized():
+        dist.destroy_process_group()

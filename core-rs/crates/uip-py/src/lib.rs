@@ -241,10 +241,14 @@ impl Motion {
     }
 }
 
-/// Imports a BVH text (any known skeleton) onto the canonical body.
+/// Imports a BVH text onto the canonical body: a known skeleton or a rig named by the
+/// Mixamo, Unity, Unreal or Blender/Rigify conventions, or any rig with `joint_map` (the
+/// JSON text of a `uip_motion::JointMap`: canonical joint name -> source joint name).
 #[pyfunction]
-fn import_bvh(text: &str, source: &str) -> PyResult<Motion> {
-    uip_motion::import_bvh(text, source).map(|inner| Motion { inner }).map_err(motion_err)
+#[pyo3(signature = (text, source, joint_map=None))]
+fn import_bvh(text: &str, source: &str, joint_map: Option<&str>) -> PyResult<Motion> {
+    let map = joint_map.map(|j| uip_motion::JointMap::from_json(j, &format!("{source} (joint map)"))).transpose().map_err(motion_err)?;
+    uip_motion::import_bvh_mapped(text, source, map.as_ref()).map(|inner| Motion { inner }).map_err(motion_err)
 }
 
 /// Imports a CMU ASF skeleton + AMC motion (120 fps unless given).
