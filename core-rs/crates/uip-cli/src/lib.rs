@@ -7,3 +7,4 @@ pub mod bench;
 pub mod broad;
 pub mod npz;
 pub mod orient;
+pub mod relay;

@@ -1,4 +1,4 @@
-//! `uip`: offline tools of the Ultra Inertial Poser host pipeline.
+//! `uip`: host tools of the Ultra Inertial Poser pipeline (offline tools and the live relay).
 //!
 //! Thin dispatcher: each subcommand lives in its own module of the `uip_cli` library.
 
@@ -6,7 +6,7 @@ use std::fmt::Display;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use uip_cli::{bench, broad, orient};
+use uip_cli::{bench, broad, orient, relay};
 
 #[derive(Debug, Parser)]
 #[command(name = "uip", version, about = "Ultra Inertial Poser host tools")]
@@ -23,6 +23,8 @@ enum Command {
     Broad(broad::BroadArgs),
     /// Fusion throughput (6 nodes + 15 pair filters per frame), native, frames/s.
     Bench(bench::BenchArgs),
+    /// Stream the web app's pose frames live as VMC protocol and VRChat OSC (UDP).
+    Relay(relay::RelayArgs),
 }
 
 /// Prints a subcommand's error as `uip <cmd>: error: ...` and maps it to exit code 1.
@@ -41,5 +43,6 @@ fn main() -> ExitCode {
         Command::Orient(args) => finish("orient", orient::run(&args)),
         Command::Broad(args) => finish("broad", broad::run(&args)),
         Command::Bench(args) => finish("bench", bench::run(&args)),
+        Command::Relay(args) => finish("relay", relay::run(&args)),
     }
 }
