@@ -1,8 +1,26 @@
-import { createHash } from 'node:crypto';
 import { readdirSync, readFileSync, statSync, writeFileSync } from 'node:fs';
 import { join, resolve } from 'node:path';
 import { fileURLToPath } from 'node:url';
+import { brotliCompressSync, constants as zlib, gzipSync } from 'node:zlib';
 import { defineConfig, type Plugin } from 'vite';
+import { VitePWA } from 'vite-plugin-pwa';
+import headers from './web/security-headers.json';
+
+/** The CSP as a <meta> in the built pages as well, for a visitor's first load on a host
+ * that sets no headers (later loads get it from the service worker). `frame-ancestors`
+ * is left out: browsers ignore it in a <meta> (and say so in the console). */
+function cspMeta(): Plugin {
+  const csp = headers.security['Content-Security-Policy']
+    .split(';')
+    .map((d) => d.trim())
+    .filter((d) => !d.startsWith('frame-ancestors'))
+    .join('; ');
+  return {
+    name: 'uip-csp-meta',
+    apply: 'build',
+    transformIndexHtml: () => [{ tag: 'meta', attrs: { 'http-equiv': 'Content-Security-Policy', content: csp }, injectTo: 'head-prepend' }],
+  };
+}
 
 /** Every file under `dir`, as paths relative to it with `/` separators. */
 function filesUnder(dir: string): string[] {
@@ -12,37 +30,41 @@ function filesUnder(dir: string): string[] {
   });
 }
 
-/** Writes dist/sw.js from web/sw.js with the list of every built file to precache and a
- * hash of their contents (a new build is a new cache). Docs and licences stay out. */
-function serviceWorker(): Plugin {
+/** File types worth compressing (the demo stream is gzip already; PNGs are compressed). */
+const COMPRESSIBLE = /\.(js|mjs|css|html|wasm|json|onnx|glb|f32|webmanifest|svg|txt)$/;
+
+/** Writes `X.br` and `X.gz` next to every compressible built file over 1 KiB, for hosts
+ * that serve precompressed files (nginx `gzip_static`, Caddy `precompressed`): a visitor's
+ * first load is mostly onnxruntime's wasm and the pose model (docs/deploy.md). */
+function precompress(): Plugin {
   let outDir = '';
   return {
-    name: 'uip-service-worker',
+    name: 'uip-precompress',
     apply: 'build',
     configResolved(config) {
       outDir = resolve(config.root, config.build.outDir);
     },
-    closeBundle() {
-      const files = filesUnder(outDir)
-        .filter((f) => f !== 'sw.js' && !/\.(md|map)$/.test(f))
-        .sort();
-      const hash = createHash('sha256');
-      for (const f of files) hash.update(f).update(readFileSync(join(outDir, f)));
-      const template = readFileSync(fileURLToPath(new URL('web/sw.js', import.meta.url)), 'utf8');
-      const precache = ['./', ...files.filter((f) => f !== 'index.html')];
-      const sw = template.replace('__UIP_BUILD__', hash.digest('hex').slice(0, 16)).replace('__UIP_PRECACHE__', JSON.stringify(precache, null, 1));
-      writeFileSync(join(outDir, 'sw.js'), sw);
+    closeBundle: {
+      order: 'post',
+      handler() {
+        for (const f of filesUnder(outDir).filter((f) => COMPRESSIBLE.test(f))) {
+          const bytes = readFileSync(join(outDir, f));
+          if (bytes.length < 1024) continue;
+          // Quality 9, not 11: the 15 MB onnxruntime wasm then compresses in seconds on 2 cores.
+          writeFileSync(join(outDir, `${f}.br`), brotliCompressSync(bytes, { params: { [zlib.BROTLI_PARAM_QUALITY]: 9, [zlib.BROTLI_PARAM_SIZE_HINT]: bytes.length } }));
+          writeFileSync(join(outDir, `${f}.gz`), gzipSync(bytes, { level: 9 }));
+        }
+      },
     },
   };
 }
 
-// Cross-origin isolation lets onnxruntime-web and the wasm core use threads
-// (SharedArrayBuffer); every asset is served from this origin, so require-corp costs
-// nothing.
-const isolation = {
-  'Cross-Origin-Opener-Policy': 'same-origin',
-  'Cross-Origin-Embedder-Policy': 'require-corp',
-};
+// Headers (web/security-headers.json, the one list; docs/deploy.md has them for every
+// host). Cross-origin isolation (COOP/COEP) makes SharedArrayBuffer and memory
+// measurement available; every asset is served from this origin, so require-corp costs
+// nothing, and the app runs without it too. The security headers (CSP, nosniff,
+// referrer, framing) go on the built app; the dev server leaves the CSP out, as its
+// hot reload injects inline styles.
 
 export default defineConfig({
   root: 'web',
@@ -65,7 +87,27 @@ export default defineConfig({
     },
   },
   worker: { format: 'es' },
-  plugins: [serviceWorker()],
-  server: { headers: isolation },
-  preview: { headers: isolation },
+  plugins: [
+    cspMeta(),
+    precompress(),
+    // The service worker: Workbox through vite-plugin-pwa, our own worker code
+    // (web/src/sw.ts) with the build's precache manifest injected. The web manifest is
+    // ours (public/manifest.webmanifest) and main.ts registers the worker.
+    VitePWA({
+      strategies: 'injectManifest',
+      srcDir: 'src',
+      filename: 'sw.ts',
+      injectRegister: false,
+      manifest: false,
+      injectManifest: {
+        // Everything the app may need offline; docs, licences and source maps stay out.
+        globPatterns: ['**/*'],
+        globIgnores: ['**/*.md', '**/*.map', 'sw.js', '_headers', '**/*.br', '**/*.{js,mjs,css,html,wasm,json,onnx,glb,f32,webmanifest,svg,txt}.gz'],
+        // The pose model and onnxruntime's wasm are megabytes each.
+        maximumFileSizeToCacheInBytes: 64 * 1024 * 1024,
+      },
+    }),
+  ],
+  server: { headers: headers.isolation },
+  preview: { headers: { ...headers.isolation, ...headers.security } },
 });

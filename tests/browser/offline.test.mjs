@@ -1,6 +1,6 @@
 // The app is an installable PWA: after one online visit it reloads, runs the demo and
 // records with the network cut (Playwright offline mode, and the server stopped), still
-// cross-origin isolated.
+// cross-origin isolated, with the security headers on what the service worker serves.
 import assert from 'node:assert/strict';
 import { test } from 'node:test';
 import { until, useApp, watchErrors } from './support/browser.mjs';
@@ -19,10 +19,12 @@ test('installable, and after one visit it starts and captures offline', async ()
   await until(page, () => navigator.serviceWorker.controller !== null, null, { timeout: 30_000, what: 'service worker in control' });
   const cached = await page.evaluate(async () => {
     const keys = await caches.keys();
-    const cache = await caches.open(keys.find((k) => k.startsWith('uip-')));
+    // Workbox's precache (web/src/sw.ts); files without a hash in their name carry it as ?__WB_REVISION__.
+    const cache = await caches.open(keys.find((k) => k.startsWith('workbox-precache')));
     return (await cache.keys()).map((r) => new URL(r.url).pathname);
   });
-  for (const path of ['/', '/avatar/body.glb', '/demo/cmu-02_01.uipraw.gz', '/manifest.webmanifest']) assert.ok(cached.includes(path), `${path} cached`);
+  for (const path of ['/index.html', '/avatar/body.glb', '/demo/cmu-02_01.uipraw.gz', '/manifest.webmanifest', '/models/uip.onnx']) assert.ok(cached.includes(path), `${path} cached`);
+  assert.ok(!cached.some((p) => p.endsWith('.br') || p.endsWith('.md')), 'no precompressed copies or docs cached');
   assert.ok(cached.some((p) => p.endsWith('.wasm')), 'the wasm core cached');
   assert.ok(cached.some((p) => /pipeline\.worker-.*\.js$/.test(p)), 'the worker cached');
 
@@ -44,6 +46,8 @@ test('installable, and after one visit it starts and captures offline', async ()
   await page.reload();
   await page.getByTestId('recordings').waitFor({ state: 'visible' });
   assert.equal(await page.evaluate(() => crossOriginIsolated), true, 'still cross-origin isolated');
+  const csp = await page.evaluate(async () => (await fetch('./')).headers.get('content-security-policy'));
+  assert.match(csp ?? '', /frame-ancestors 'none'/, 'the security headers, offline');
   await page.click('#source-demo');
   await until(page, () => document.querySelector('[data-testid=source-state]')?.dataset.kind === 'demo', null, { what: 'demo running offline' });
   await until(

@@ -21,6 +21,7 @@ import { DebugPanel } from '../features/status/client/debug-panel';
 import { StatusPanel } from '../features/status/client/status-panel';
 import type { LiveAvatar } from '../features/viewer/client/live-avatar';
 import { ViewerPanel } from '../features/viewer/client/viewer-panel';
+import { StreamOutPanel } from '../features/stream-out/client/stream-out-panel';
 
 declare global {
   interface Window {
@@ -30,6 +31,7 @@ declare global {
       avatar: LiveAvatar;
       library: Library;
       recorder: Recorder;
+      streamOut: StreamOutPanel;
       refresh(): unknown;
       reprocess(rec: LoadedRecording): Promise<unknown>;
     };
@@ -56,6 +58,10 @@ export function startApp(root: HTMLElement): void {
   const debug = new DebugPanel();
   const library = new Library(new RecordingStore(), bridge);
   const recorder = new Recorder(library.store);
+  // Stream out takes the pose of every source: live capture and the demo (session
+  // frames) and replayed or re-processed recordings (showFrames below).
+  const streamOut = new StreamOutPanel(() => session.config.body_height_m);
+  session.frames.on((e) => streamOut.onFrames(e.frames, e.count, e.layout));
   let reprocessBridge: PipelineBridge | undefined;
   const recordings = new RecordingsPanel({
     session,
@@ -68,6 +74,7 @@ export function startApp(root: HTMLElement): void {
     // Replay drives the plots and, when the frames carry poses, the avatar.
     showFrames: (e) => {
       status.plot.push(e);
+      streamOut.onFrames(e.frames, e.count, e.layout);
       viewer.avatar.start();
       viewer.avatar.onFrames(e);
     },
@@ -76,6 +83,7 @@ export function startApp(root: HTMLElement): void {
     library,
     recorder,
     session,
+    streamOut,
     avatar: viewer.avatar,
     refresh: () => recordings.refresh(),
     /** Re-processes a loaded recording in a fresh worker of its own (then stopped). */
@@ -89,6 +97,11 @@ export function startApp(root: HTMLElement): void {
     },
   };
   const coreLine = h('p', { class: 'core-state', 'data-testid': 'core-state' }, '');
+  // Which mode the host gave us (docs/deploy.md): with COOP/COEP the page is cross-origin
+  // isolated (SharedArrayBuffer, memory measurement); without, everything still runs, as
+  // the app uses one thread for the model either way.
+  const isolated = globalThis.crossOriginIsolated === true;
+  const modeLine = h('p', { class: 'app-mode', 'data-testid': 'app-mode', 'data-mode': isolated ? 'isolated' : 'plain' }, t(isolated ? 'app-mode-isolated' : 'app-mode-plain'));
 
   /** Starts `make()`'s transport in place of whatever runs. */
   const run = async (make: () => Transport | Promise<Transport>) => {
@@ -163,10 +176,10 @@ export function startApp(root: HTMLElement): void {
     h(
       'main',
       { class: 'app-main' },
-      h('div', { class: 'col col-controls' }, source.el, calibration.el, recordings.el, status.links.el, debug.el),
+      h('div', { class: 'col col-controls' }, source.el, calibration.el, recordings.el, streamOut.el, status.links.el, debug.el),
       h('div', { class: 'col col-status' }, viewer.el, status.el, status.plot.el),
     ),
-    h('footer', { class: 'app-footer' }, coreLine, ' ', h('a', { href: new URL('licenses.md', baseUrl).href }, t('app-licences'))),
+    h('footer', { class: 'app-footer' }, coreLine, modeLine, ' ', h('a', { href: new URL('licenses.md', baseUrl).href }, t('app-licences'))),
   );
   status.plot.mount();
   void detectBleSupport().then((s) => source.setBleSupport(s));

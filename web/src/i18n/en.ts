@@ -185,6 +185,31 @@ export const en = {
   'rec-compare-now': 're-processed, mean',
   'rec-compare-recorded-pose': 'As recorded',
   'rec-compare-now-pose': 'Re-processed now',
+
+  'stream-heading': 'Stream out',
+  'stream-hint': 'The pose, live, into VSeeFace, Warudo, VNyan, Blender (VMC protocol) or VRChat (OSC trackers). Run `uip relay` on this computer first (README: "Stream into VSeeFace / VRChat / Blender").',
+  'stream-relay': 'Relay',
+  'stream-vmc': 'VMC protocol (VSeeFace, Warudo, VNyan, Blender)',
+  'stream-vrchat': 'VRChat OSC trackers',
+  'stream-vrchat-head': 'with the head (VRChat alignment)',
+  'stream-vmc-short': 'VMC',
+  'stream-vrchat-short': 'VRChat',
+  'stream-start': 'Start streaming',
+  'stream-stop': 'Stop streaming',
+  'stream-off': 'Not streaming.',
+  'stream-connecting': 'Connecting to {url}…',
+  'stream-connected': 'Connected to uip relay {version} at {url}.',
+  'stream-reconnecting': '{problem} Retrying in {seconds} s; capture goes on.',
+  'stream-problem-unreachable': 'No relay at {url} (is `uip relay` running, and does it allow this page’s origin?).',
+  'stream-problem-closed': 'The relay at {url} closed the connection.',
+  'stream-problem-invalid-url': '{url} is not a WebSocket address (ws://host:port).',
+  'stream-figures': '{rate} frames/s sent by the relay; {sent} frames to the relay, {dropped} dropped, {rejected} refused.',
+  'stream-output': '{name} → {target}: {state}',
+  'stream-receiver-sending': 'sending ({sent} frames)',
+  'stream-receiver-refused': 'no receiver (the port is closed): start the receiving app or check its port',
+
+  'app-mode-isolated': 'Cross-origin isolated: threads and memory measurement available.',
+  'app-mode-plain': 'Not cross-origin isolated (the host sets no COOP/COEP headers): single-threaded, which this app needs anyway.',
 } as const;
 
 export type MessageKey = keyof typeof en;

@@ -275,7 +275,10 @@ export class SignalPlot {
           },
         });
         box.checked = this.#shown[q][i]!;
-        return h('label', { for: id, style: `--series-color:${COLORS[i % COLORS.length]}` }, box, seriesLabel(q, key));
+        const label = h('label', { for: id }, box, seriesLabel(q, key));
+        // Through the CSSOM, not a style attribute: the CSP allows no inline styles.
+        label.style.setProperty('--series-color', COLORS[i % COLORS.length]!);
+        return label;
       }),
     );
   }
