@@ -1,6 +1,6 @@
 // A URL anyone can host (docs/deploy.md): web/dist served by
-// - a plain static server that sets no headers at all (`python3 -m http.server`, what
-//   GitHub Pages-like hosts amount to), and
+// - a plain static server that sets no headers but Content-Type and Content-Length (as
+//   `python3 -m http.server` or a GitHub Pages-like host, as far as the app can tell), and
 // - a server with the headers of web/security-headers.json (COOP/COEP and the security
 //   headers) that serves the build's precompressed files, as nginx `gzip_static` or
 //   Caddy `precompressed` do;
@@ -21,7 +21,7 @@ const HEADERS = JSON.parse(readFileSync(new URL('../../web/security-headers.json
 const ALL = { ...HEADERS.security, ...HEADERS.isolation };
 const TYPES = { '.html': 'text/html', '.js': 'text/javascript', '.css': 'text/css', '.json': 'application/json', '.wasm': 'application/wasm', '.webmanifest': 'application/manifest+json', '.png': 'image/png', '.glb': 'model/gltf-binary' };
 
-/** A free port on 127.0.0.1 (`python3 -m http.server` needs one named). */
+/** A free port on 127.0.0.1 (for `vite preview`). */
 async function freePort() {
   const s = createServer();
   await new Promise((r) => s.listen(0, '127.0.0.1', r));
@@ -30,36 +30,35 @@ async function freePort() {
   return port;
 }
 
-/** `python3 -m http.server` in web/dist: Content-Type and Content-Length, nothing else. */
-async function plainServer() {
-  const port = await freePort();
-  const child = spawn('python3', ['-m', 'http.server', String(port), '--bind', '127.0.0.1', '--directory', DIST], { stdio: 'ignore' });
-  const url = `http://127.0.0.1:${port}/`;
-  for (let k = 0; k < 100; k++) {
-    if (await fetch(url).then((r) => r.ok, () => false)) return { url, close: async () => child.kill() };
-    await new Promise((r) => setTimeout(r, 100));
-  }
-  throw new Error('python3 -m http.server did not start');
-}
-
-/** web/dist with every header, serving `X.br` for `X` when the browser accepts brotli. */
-async function headersServer() {
+/**
+ * web/dist over HTTP. `headers: false`: Content-Type and Content-Length only, like
+ * `python3 -m http.server` or a GitHub Pages-like host as far as the app can tell;
+ * `headers: true`: every header of web/security-headers.json. `precompressed`: serves
+ * `X.br` for `X` when the browser accepts brotli (nginx `gzip_static`, Caddy
+ * `precompressed`). Counts the body bytes it sends (the workers' requests included,
+ * which the page's DevTools session does not see).
+ */
+async function staticServer({ headers, precompressed }) {
+  const served = { bytes: 0, files: [] };
   const server = createServer((req, res) => {
     let file = normalize(join(DIST, decodeURIComponent(new URL(req.url, 'http://x').pathname)));
     if (!file.startsWith(DIST)) return void res.writeHead(403).end();
     if (existsSync(file) && statSync(file).isDirectory()) file = join(file, 'index.html');
     if (!existsSync(file)) return void res.writeHead(404).end();
-    const head = { ...ALL, 'Content-Type': TYPES[extname(file)] ?? 'application/octet-stream', 'Cache-Control': 'no-cache' };
-    if (/\bbr\b/.test(req.headers['accept-encoding'] ?? '') && existsSync(`${file}.br`)) {
+    const head = { ...(headers ? ALL : {}), 'Content-Type': TYPES[extname(file)] ?? 'application/octet-stream' };
+    if (precompressed && /\bbr\b/.test(req.headers['accept-encoding'] ?? '') && existsSync(`${file}.br`)) {
       file = `${file}.br`;
       head['Content-Encoding'] = 'br';
       head.Vary = 'Accept-Encoding';
     }
-    res.writeHead(200, { ...head, 'Content-Length': statSync(file).size });
+    const size = statSync(file).size;
+    served.bytes += size;
+    served.files.push(req.url);
+    res.writeHead(200, { ...head, 'Content-Length': size });
     createReadStream(file).pipe(res);
   });
   await new Promise((r) => server.listen(0, '127.0.0.1', r));
-  return { url: `http://127.0.0.1:${server.address().port}/`, close: () => new Promise((r) => (server.close(r), server.closeAllConnections())) };
+  return { url: `http://127.0.0.1:${server.address().port}/`, served, close: () => new Promise((r) => (server.close(r), server.closeAllConnections())) };
 }
 
 let browser;
@@ -67,7 +66,7 @@ after(() => browser?.close());
 
 /** A cold visit (fresh profile): time to the first pose, bytes over the wire, the mode,
  * and what the page can use; then a short recording. */
-async function coldVisit(url) {
+async function coldVisit({ url, served }) {
   browser ??= await launch({ bluetooth: false });
   const context = await browser.newContext({ viewport: { width: 1280, height: 900 } });
   await context.addInitScript(() => {
@@ -75,18 +74,12 @@ async function coldVisit(url) {
   });
   const page = await context.newPage();
   const errors = watchErrors(page);
-  // Bytes as received (compressed where the server compressed), the workers' included.
-  const cdp = await context.newCDPSession(page);
-  await cdp.send('Network.enable');
-  let bytes = 0;
-  const files = [];
-  cdp.on('Network.loadingFinished', (e) => (bytes += e.encodedDataLength));
-  cdp.on('Network.responseReceived', (e) => files.push(e.response.url));
   const t0 = Date.now();
   await page.goto(url);
   await until(page, () => (window.uip?.avatar.poses ?? 0) > 0, null, { timeout: 60_000, what: 'first pose' });
   const firstPoseS = (Date.now() - t0) / 1000;
-  const firstBytes = bytes;
+  const firstBytes = served.bytes;
+  const files = [...served.files];
   await until(page, () => (window.uip?.avatar.poses ?? 0) > 30, null, { timeout: 30_000, what: 'the avatar posed' });
   await page.waitForTimeout(3000);
   const info = await page.evaluate(() => ({
@@ -108,12 +101,12 @@ async function coldVisit(url) {
 
 test('served with no headers and with COOP/COEP: poses, records, names its mode; headers in preview and the service worker', { timeout: 300_000 }, async () => {
   const rows = [];
-  // 1. No headers at all.
-  const plain = await plainServer();
-  const a = await coldVisit(plain.url);
+  // 1. No headers, files as they are.
+  const plain = await staticServer({ headers: false, precompressed: false });
+  const a = await coldVisit(plain);
   assert.equal(a.mode, 'plain');
   assert.equal(a.isolated, false);
-  rows.push(['no headers (python3 -m http.server)', a]);
+  rows.push(['no headers, uncompressed', a]);
   // The service worker adds the security headers on such a host, from the second load.
   await until(a.page, () => navigator.serviceWorker.controller !== null, null, { timeout: 60_000, what: 'service worker in control' });
   const viaWorker = await a.page.evaluate(async () => {
@@ -129,15 +122,17 @@ test('served with no headers and with COOP/COEP: poses, records, names its mode;
   await a.context.close();
   await plain.close();
 
-  // 2. Every header, precompressed files.
-  const full = await headersServer();
-  const b = await coldVisit(full.url);
-  assert.equal(b.mode, 'isolated');
-  assert.equal(b.isolated, true);
-  rows.push(['COOP/COEP + security headers, precompressed (brotli)', b]);
-  assert.deepEqual(b.errors, []);
-  await b.context.close();
-  await full.close();
+  // 2. Every header: uncompressed, then the build's precompressed files.
+  for (const precompressed of [false, true]) {
+    const full = await staticServer({ headers: true, precompressed });
+    const b = await coldVisit(full);
+    assert.equal(b.mode, 'isolated');
+    assert.equal(b.isolated, true);
+    rows.push([`COOP/COEP + security headers, ${precompressed ? 'precompressed (brotli)' : 'uncompressed'}`, b]);
+    assert.deepEqual(b.errors, []);
+    await b.context.close();
+    await full.close();
+  }
 
   // 3. vite preview (`npm start`) sends every header.
   const port = await freePort();
@@ -160,4 +155,5 @@ test('served with no headers and with COOP/COEP: poses, records, names its mode;
     console.log(`| ${name} | ${r.mode} | ${r.sharedArrayBuffer ? 'yes' : 'no'} | ${r.memoryMeasurement ? 'yes' : 'no'} | ${r.firstPoseS.toFixed(2)} s | ${(r.firstBytes / 1e6).toFixed(2)} MB | ${r.latencyMs.toFixed(1)} ms |`);
   }
   assert.ok(rows.every(([, r]) => r.files.some((u) => u.endsWith('.onnx'))), 'the pose model (fetched by the worker) is counted');
+  assert.ok(rows[2][1].firstBytes < 0.7 * rows[1][1].firstBytes, 'precompression cuts the first load');
 });

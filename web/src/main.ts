@@ -5,12 +5,16 @@ import { startApp } from './app/app';
 
 const root = document.getElementById('app');
 if (!root) throw new Error('index.html has no #app element');
-startApp(root);
+const app = startApp(root);
 
 // Offline use (docs/web.md): the service worker precaches the whole build. Only in a
-// build: the dev server's modules are not a fixed list.
+// build: the dev server's modules are not a fixed list. Registered once the first pose is
+// on its way (or after 10 s): precaching fetches every file, and on a cold visit doing it
+// alongside the first load doubled the bytes before the first pose (docs/deploy.md).
 if (import.meta.env.PROD && 'serviceWorker' in navigator) {
-  void navigator.serviceWorker.register(new URL('sw.js', new URL(import.meta.env.BASE_URL, location.href))).catch((e: unknown) => {
-    console.warn('service worker not registered:', e);
-  });
+  void Promise.race([app.firstPose, new Promise((r) => setTimeout(r, 10_000))]).then(() =>
+    navigator.serviceWorker.register(new URL('sw.js', new URL(import.meta.env.BASE_URL, location.href))).catch((e: unknown) => {
+      console.warn('service worker not registered:', e);
+    }),
+  );
 }

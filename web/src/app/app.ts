@@ -10,6 +10,7 @@ import { DemoTransport, loadDemoIndex, maybeGunzip } from '../features/live-capt
 import { ReplayTransport } from '../features/live-capture/client/replay-transport';
 import { SourcePanel } from '../features/live-capture/client/source-panel';
 import { WebBluetoothTransport } from '../features/live-capture/client/web-bluetooth-transport';
+import { layoutRange } from '../features/live-capture/shared/pipeline-config';
 import { unpackRecords } from '../features/live-capture/shared/raw-stream';
 import type { Transport } from '../features/live-capture/shared/transport';
 import { Library, type LoadedRecording } from '../features/recordings/client/library';
@@ -38,7 +39,14 @@ declare global {
   }
 }
 
-export function startApp(root: HTMLElement): void {
+/** What the shell tells its entry point. */
+export interface StartedApp {
+  /** Resolves once the first pose is on its way to the avatar, or at once when no demo
+   * starts (a `?session=` link, `?demo=0`). */
+  firstPose: Promise<void>;
+}
+
+export function startApp(root: HTMLElement): StartedApp {
   const baseUrl = new URL(import.meta.env.BASE_URL, location.href);
   const bridge = new PipelineBridge();
   const poseModelUrl = new URL('models/uip', baseUrl).href;
@@ -190,5 +198,17 @@ export function startApp(root: HTMLElement): void {
   void recordings.init(sessionParam ? new URL(sessionParam, location.href).href : undefined);
   // The demo is the default source: the avatar moves on opening, with no hardware.
   // Connecting nodes (or opening a recording) replaces it; `?demo=0` starts with none.
-  if (!sessionParam && params.get('demo') !== '0') startDemo();
+  const demo = !sessionParam && params.get('demo') !== '0';
+  const firstPose = new Promise<void>((resolve) => {
+    if (!demo) return resolve();
+    const off = session.frames.on((e) => {
+      const rot = layoutRange(e.layout, 'pose_wxyz');
+      if (rot && e.count > 0 && Number.isFinite(e.frames[(e.count - 1) * e.layout.stride + rot[0]]!)) {
+        off();
+        resolve();
+      }
+    });
+  });
+  if (demo) startDemo();
+  return { firstPose };
 }
