@@ -4,7 +4,7 @@ import { fileURLToPath } from 'node:url';
 import { brotliCompressSync, constants as zlib, gzipSync } from 'node:zlib';
 import { defineConfig, type Plugin } from 'vite';
 import { VitePWA } from 'vite-plugin-pwa';
-import headers from './web/security-headers.json';
+import headers from './web/security-headers.json' with { type: 'json' };
 
 /** The CSP as a <meta> in the built pages as well, for a visitor's first load on a host
  * that sets no headers (later loads get it from the service worker). `frame-ancestors`

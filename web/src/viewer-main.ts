@@ -1,6 +1,7 @@
 // Entry point of web/viewer.html: the avatar playing a mocap clip with its virtual
 // sensors (docs/viewer.md). `?frame=N` pins frame N, `?tpose=1` shows the rest pose.
 // Tests reach the viewer through `window.__viewer`.
+import './viewer.css';
 import { ClipViewer } from './features/viewer/client/clip-viewer';
 
 declare global {

@@ -44,6 +44,8 @@ export interface StartedApp {
   /** Resolves once the first pose is on its way to the avatar, or at once when no demo
    * starts (a `?session=` link, `?demo=0`). */
   firstPose: Promise<void>;
+  /** The demo started (the default source). */
+  demo: boolean;
 }
 
 export function startApp(root: HTMLElement): StartedApp {
@@ -210,5 +212,5 @@ export function startApp(root: HTMLElement): StartedApp {
     });
   });
   if (demo) startDemo();
-  return { firstPose };
+  return { firstPose, demo };
 }
