@@ -89,7 +89,10 @@ export class DemoTransport implements Transport {
       if (!looksLikeRawStream(bytes)) throw new Error(`demo stream ${this.#url}: not a raw stream`);
       const records = await this.#parse(bytes, signal);
       if (signal?.aborted) throw abortError(signal);
-      const replay = new ReplayTransport(records, { loop: true, label: 'demo' });
+      // The first pass starts at the end of its still T-pose: those seconds go to the core
+      // at once and calibrate it, so the first pose does not wait for them in real time
+      // (a cold visit's first pose, docs/deploy.md). Later passes play them.
+      const replay = new ReplayTransport(records, { loop: true, label: 'demo', startS: this.#still?.[1] ?? 0 });
       replay.onNotification((n) => this.#notifications.emit(n));
       replay.onLink((e) => {
         this.#linkEvents.emit(e);

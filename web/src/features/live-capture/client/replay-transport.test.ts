@@ -59,6 +59,18 @@ describe('ReplayTransport', () => {
     expect(t.kind).toBe('demo');
   });
 
+  it('starts the first pass partway in: earlier records at once, with their own times', async () => {
+    const t = new ReplayTransport(records, { clock: () => now, tickMs: 1, startS: 0.025 });
+    const got: Notification[] = [];
+    t.onNotification((n) => got.push(n));
+    await t.connect();
+    expect(got.map((n) => n.hostTimeMs)).toEqual([975, 995]);
+    expect(t.hostTimeAt(0.04)).toBe(1015);
+    await advance(15);
+    expect(got.map((n) => n.hostTimeMs)).toEqual([975, 995, 1015]);
+    expect(() => new ReplayTransport(records, { startS: -1 })).toThrow(/startS/);
+  });
+
   it('refuses an empty stream', () => {
     expect(() => new ReplayTransport([])).toThrow(/no notifications/);
   });

@@ -18,6 +18,10 @@ export interface ReplayOptions {
   label?: 'replay' | 'demo';
   /** Host clock, ms. */
   clock?: () => number;
+  /** The first pass starts this far into the stream (s), as if it had been playing that
+   * long: the records before it come at once, stamped with their times (in the past),
+   * and the rest in real time. The demo skips its T-pose wait this way. */
+  startS?: number;
   /** Timer period, ms: notifications due within one period are emitted together. */
   tickMs?: number;
 }
@@ -29,6 +33,7 @@ export class ReplayTransport implements Transport {
   readonly #loop: boolean;
   readonly #clock: () => number;
   readonly #tickMs: number;
+  readonly #startS: number;
   readonly #notifications = new Emitter<Notification>();
   readonly #linkEvents = new Emitter<LinkEvent>();
   #timer: ReturnType<typeof setTimeout> | undefined;
@@ -49,6 +54,8 @@ export class ReplayTransport implements Transport {
     this.#loop = opts.loop ?? false;
     this.#clock = opts.clock ?? hostNow;
     this.#tickMs = opts.tickMs ?? 4;
+    this.#startS = opts.startS ?? 0;
+    if (!(this.#startS >= 0 && Number.isFinite(this.#startS))) throw new RangeError('replay: startS must be >= 0');
     const last = this.#records[this.#records.length - 1]!.timeUs;
     const first = this.#records[0]!.timeUs;
     const gapUs = this.#records.length > 1 ? (last - first) / (this.#records.length - 1) : 10_000;
@@ -79,7 +86,7 @@ export class ReplayTransport implements Transport {
     if (this.#running) return;
     this.#running = true;
     this.#next = 0;
-    this.#startMs = this.#clock() - this.#records[0]!.timeUs / 1000 / this.#speed;
+    this.#startMs = this.#clock() - (this.#records[0]!.timeUs / 1000 + this.#startS * 1000) / this.#speed;
     this.#linkEvents.emit({ state: 'connected', link: this.kind });
     this.#tick();
   }
