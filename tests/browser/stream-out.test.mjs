@@ -109,6 +109,7 @@ test('stream out: uip relay -> python-osc gets the app pose as VMC and VRChat OS
   const vrchat = all.filter((m) => m.proto === 'vrchat');
   const frames = new Map(await page.evaluate(() => [...window.__frames]));
   const panelRate = Number(await page.getByTestId('stream-figures').getAttribute('data-rate'));
+  const panelDropped = Number(await page.getByTestId('stream-figures').getAttribute('data-dropped'));
 
   // Rate over the 30 s: the receiver's frames against the model's (the pose frames the
   // app made in the same window). For information, also the rate within each run of
@@ -138,7 +139,7 @@ test('stream out: uip relay -> python-osc gets the app pose as VMC and VRChat OS
   const ratio = vmc.length / appFrames.length;
   console.log(
     `over ${MEASURE_S} s: ${vmc.length} VMC bundles received, ${appFrames.length} pose frames made by the model: receiver rate = ${(100 * ratio).toFixed(1)} % of the model rate; ` +
-      `within runs (${received30.span.toFixed(1)} s): receiver ${received30.rate.toFixed(2)} frames/s, model ${made30.rate.toFixed(2)} frames/s (nominal ${MODEL_HZ} Hz); the panel showed ${panelRate} frames/s`,
+      `within runs (${received30.span.toFixed(1)} s): receiver ${received30.rate.toFixed(2)} frames/s, model ${made30.rate.toFixed(2)} frames/s (nominal ${MODEL_HZ} Hz); the panel showed ${panelRate} frames/s and ${panelDropped} dropped since streaming started`,
   );
   assert.ok(Math.abs(ratio - 1) <= 0.05, `the receiver's rate is ${(100 * ratio).toFixed(1)} % of the model's over ${MEASURE_S} s`);
   assert.ok(Math.abs(received30.rate / made30.rate - 1) <= 0.05, `within runs the receiver got ${received30.rate.toFixed(2)} frames/s, the model made ${made30.rate.toFixed(2)}`);

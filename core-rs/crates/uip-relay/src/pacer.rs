@@ -5,8 +5,10 @@
 //! receiver draws what it gets when it gets it. The pacer is a jitter buffer: each
 //! frame is sent at its own time plus a delay equal to the worst lateness seen over the
 //! last [`WINDOW_S`], so the output keeps the frames' 60 Hz spacing and never waits
-//! longer than the recent bursts need. More than [`MAX_QUEUED`] frames waiting (a stalled
-//! output) drops the oldest, counted.
+//! longer than the recent bursts need. A new timeline (a replay that looped, a new
+//! session) starts with the jitter the last one had, so its delay does not ramp up over
+//! its first seconds (each increase stretches the output). More than [`MAX_QUEUED`]
+//! frames waiting (a stalled output) drops the oldest, counted.
 
 use std::collections::VecDeque;
 
@@ -14,8 +16,9 @@ use crate::frame::PoseFrame;
 
 /// How far back the delay looks at lateness, s.
 pub const WINDOW_S: f64 = 2.0;
-/// Frames held at most (one second at 60 Hz).
-pub const MAX_QUEUED: usize = 60;
+/// Frames held at most (two seconds at 60 Hz: a pipeline that stalls a second on a busy
+/// laptop then delivers a second's frames at once).
+pub const MAX_QUEUED: usize = 120;
 /// A jump in frame time larger than this (or backwards) starts a new timeline: a
 /// replay that looped, a new session.
 const GAP_S: f64 = 1.0;
@@ -27,6 +30,10 @@ pub struct Pacer {
     /// (arrival, lateness = arrival - frame time) of the frames of the last WINDOW_S.
     lateness: VecDeque<(f64, f64)>,
     last_time_s: Option<f64>,
+    /// Spread of lateness (max - min over the window) the previous timeline ended with,
+    /// and when the current timeline started: the delay is at least the current
+    /// timeline's least lateness plus that spread until a window has passed.
+    carried: Option<(f64, f64)>,
     /// Frames dropped so far (queue overflow or a new timeline with frames waiting).
     pub dropped: u64,
 }
@@ -38,6 +45,8 @@ impl Pacer {
             if frame.time_s <= last || frame.time_s > last + GAP_S {
                 self.dropped += self.queue.len() as u64;
                 self.queue.clear();
+                let (lo, hi) = self.lateness.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &(_, l)| (lo.min(l), hi.max(l)));
+                self.carried = (hi >= lo).then_some((hi - lo, now_s));
                 self.lateness.clear();
             }
         }
@@ -55,7 +64,11 @@ impl Pacer {
 
     /// The next frame whose send time has come, if any.
     pub fn pop_due(&mut self, now_s: f64) -> Option<PoseFrame> {
-        let delay = self.lateness.iter().map(|&(_, l)| l).fold(f64::NEG_INFINITY, f64::max);
+        let (lo, hi) = self.lateness.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &(_, l)| (lo.min(l), hi.max(l)));
+        let delay = match self.carried {
+            Some((spread, since)) if now_s < since + WINDOW_S => hi.max(lo + spread),
+            _ => hi,
+        };
         let next = self.queue.front()?;
         (now_s >= next.time_s + delay).then(|| self.queue.pop_front()).flatten()
     }
@@ -109,16 +122,32 @@ mod tests {
     }
 
     #[test]
+    fn a_new_timeline_starts_with_the_last_ones_jitter() {
+        let mut pacer = Pacer::default();
+        // First timeline: frames 0.1 s late, every tenth 0.3 s late (a slow step).
+        for k in 0..120 {
+            let t = f64::from(k) / 60.0;
+            pacer.push(frame(t), t + if k % 10 == 0 { 0.3 } else { 0.1 });
+            while pacer.pop_due(t + 0.3).is_some() {}
+        }
+        // A new timeline arriving 0.1 s late: its first frame waits for the carried
+        // 0.2 s spread, not just its own lateness.
+        pacer.push(frame(100.0), 10.1);
+        assert!(pacer.pop_due(10.25).is_none());
+        assert!(pacer.pop_due(10.3).is_some());
+    }
+
+    #[test]
     fn a_stalled_output_drops_the_oldest_and_a_new_timeline_restarts() {
         let mut pacer = Pacer::default();
-        for k in 0..100 {
+        for k in 0..150 {
             pacer.push(frame(10.0 + f64::from(k) / 60.0), -100.0); // nothing popped: a stalled output
         }
         assert_eq!(pacer.len(), MAX_QUEUED);
-        assert_eq!(pacer.dropped, 40);
+        assert_eq!(pacer.dropped, 30);
         pacer.push(frame(0.0), 0.0); // time went back: the loop restarted
         assert_eq!(pacer.len(), 1);
-        assert_eq!(pacer.dropped, 100);
-        assert!(pacer.pop_due(0.0).is_some());
+        assert_eq!(pacer.dropped, 150);
+        assert!(pacer.pop_due(WINDOW_S).is_some()); // after the carried spread at the latest
     }
 }
