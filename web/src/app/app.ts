@@ -10,6 +10,7 @@ import { DemoTransport, loadDemoIndex } from '../features/live-capture/client/de
 import { ReplayTransport } from '../features/live-capture/client/replay-transport';
 import { SourcePanel } from '../features/live-capture/client/source-panel';
 import { WebBluetoothTransport } from '../features/live-capture/client/web-bluetooth-transport';
+import { layoutRange } from '../features/live-capture/shared/pipeline-config';
 import { unpackRecords } from '../features/live-capture/shared/raw-stream';
 import type { Transport } from '../features/live-capture/shared/transport';
 import { gunzipBounded } from '../features/recordings/client/bounded-read';
@@ -23,6 +24,7 @@ import { DebugPanel } from '../features/status/client/debug-panel';
 import { StatusPanel } from '../features/status/client/status-panel';
 import type { LiveAvatar } from '../features/viewer/client/live-avatar';
 import { ViewerPanel } from '../features/viewer/client/viewer-panel';
+import { StreamOutPanel } from '../features/stream-out/client/stream-out-panel';
 
 declare global {
   interface Window {
@@ -32,13 +34,23 @@ declare global {
       avatar: LiveAvatar;
       library: Library;
       recorder: Recorder;
+      streamOut: StreamOutPanel;
       refresh(): unknown;
       reprocess(rec: LoadedRecording): Promise<unknown>;
     };
   }
 }
 
-export function startApp(root: HTMLElement): void {
+/** What the shell tells its entry point. */
+export interface StartedApp {
+  /** Resolves once the first pose is on its way to the avatar, or at once when no demo
+   * starts (a `?session=` link, `?demo=0`). */
+  firstPose: Promise<void>;
+  /** The demo started (the default source). */
+  demo: boolean;
+}
+
+export function startApp(root: HTMLElement): StartedApp {
   const baseUrl = new URL(import.meta.env.BASE_URL, location.href);
   const bridge = new PipelineBridge();
   const poseModelUrl = new URL('models/uip', baseUrl).href;
@@ -59,6 +71,10 @@ export function startApp(root: HTMLElement): void {
   // Files are read and written in a worker of their own, one per file.
   const library = new Library(new RecordingStore(), () => new PipelineBridge());
   const recorder = new Recorder(library.store);
+  // Stream out takes the pose of every source: live capture and the demo (session
+  // frames) and replayed or re-processed recordings (showFrames below).
+  const streamOut = new StreamOutPanel(() => session.config.body_height_m);
+  session.frames.on((e) => streamOut.onFrames(e.frames, e.count, e.layout));
   let reprocessBridge: PipelineBridge | undefined;
   const recordings = new RecordingsPanel({
     session,
@@ -71,6 +87,7 @@ export function startApp(root: HTMLElement): void {
     // Replay drives the plots and, when the frames carry poses, the avatar.
     showFrames: (e) => {
       status.plot.push(e);
+      streamOut.onFrames(e.frames, e.count, e.layout);
       viewer.avatar.start();
       viewer.avatar.showFrames(e);
     },
@@ -79,6 +96,7 @@ export function startApp(root: HTMLElement): void {
     library,
     recorder,
     session,
+    streamOut,
     avatar: viewer.avatar,
     refresh: () => recordings.refresh(),
     /** Re-processes a loaded recording in a fresh worker of its own (then stopped). */
@@ -92,6 +110,11 @@ export function startApp(root: HTMLElement): void {
     },
   };
   const coreLine = h('p', { class: 'core-state', 'data-testid': 'core-state' }, '');
+  // Which mode the host gave us (docs/deploy.md): with COOP/COEP the page is cross-origin
+  // isolated (SharedArrayBuffer, memory measurement); without, everything still runs, as
+  // the app uses one thread for the model either way.
+  const isolated = globalThis.crossOriginIsolated === true;
+  const modeLine = h('p', { class: 'app-mode', 'data-testid': 'app-mode', 'data-mode': isolated ? 'isolated' : 'plain' }, t(isolated ? 'app-mode-isolated' : 'app-mode-plain'));
 
   /** Starts `make()`'s transport in place of whatever runs. */
   const run = async (make: () => Transport | Promise<Transport>) => {
@@ -170,10 +193,10 @@ export function startApp(root: HTMLElement): void {
     h(
       'main',
       { class: 'app-main' },
-      h('div', { class: 'col col-controls' }, source.el, calibration.el, recordings.el, status.links.el, debug.el),
+      h('div', { class: 'col col-controls' }, source.el, calibration.el, recordings.el, streamOut.el, status.links.el, debug.el),
       h('div', { class: 'col col-status' }, viewer.el, status.el, status.plot.el),
     ),
-    h('footer', { class: 'app-footer' }, coreLine, ' ', h('a', { href: new URL('licenses.md', baseUrl).href }, t('app-licences'))),
+    h('footer', { class: 'app-footer' }, coreLine, modeLine, ' ', h('a', { href: new URL('licenses.md', baseUrl).href }, t('app-licences'))),
   );
   status.plot.mount();
   void detectBleSupport().then((s) => source.setBleSupport(s));
@@ -184,5 +207,17 @@ export function startApp(root: HTMLElement): void {
   void recordings.init(sessionParam ? new URL(sessionParam, location.href).href : undefined);
   // The demo is the default source: the avatar moves on opening, with no hardware.
   // Connecting nodes (or opening a recording) replaces it; `?demo=0` starts with none.
-  if (!sessionParam && params.get('demo') !== '0') startDemo();
+  const demo = !sessionParam && params.get('demo') !== '0';
+  const firstPose = new Promise<void>((resolve) => {
+    if (!demo) return resolve();
+    const off = session.frames.on((e) => {
+      const rot = layoutRange(e.layout, 'pose_wxyz');
+      if (rot && e.count > 0 && Number.isFinite(e.frames[(e.count - 1) * e.layout.stride + rot[0]]!)) {
+        off();
+        resolve();
+      }
+    });
+  });
+  if (demo) startDemo();
+  return { firstPose, demo };
 }
