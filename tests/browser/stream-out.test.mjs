@@ -77,9 +77,13 @@ test('stream out: uip relay -> python-osc gets the app pose as VMC and VRChat OS
       const time = typeof layout.time_s === 'number' ? layout.time_s : layout.time_s[0];
       for (let k = 0; k < e.count; k++) {
         const b = k * layout.stride;
-        const pose = Array.from(e.frames.subarray(b + layout.pose_wxyz[0], b + layout.pose_wxyz[0] + 96));
+        const [ro, rn] = layout.pose_local_wxyz;
+        const [po, pn] = layout.root_pos_m;
+        const pose = Array.from(e.frames.subarray(b + ro, b + ro + rn));
         if (!Number.isFinite(pose[0])) continue;
-        window.__frames.set(e.frames[b + time], { at, pose, root: Array.from(e.frames.subarray(b + layout.root_m[0], b + layout.root_m[0] + 3)) });
+        // The world pelvis: the model's root_pos_m plus its pelvis rest (as the avatar shows it).
+        const root = Array.from(e.frames.subarray(b + po, b + po + pn), (v, c) => v + (e.pelvisRestM?.[c] ?? 0));
+        window.__frames.set(e.frames[b + time], { at, pose, root });
       }
     });
   });

@@ -74,7 +74,7 @@ export function startApp(root: HTMLElement): StartedApp {
   // Stream out takes the pose of every source: live capture and the demo (session
   // frames) and replayed or re-processed recordings (showFrames below).
   const streamOut = new StreamOutPanel(() => session.config.body_height_m);
-  session.frames.on((e) => streamOut.onFrames(e.frames, e.count, e.layout));
+  session.frames.on((e) => streamOut.onFrames(e.frames, e.count, e.layout, e.pelvisRestM));
   let reprocessBridge: PipelineBridge | undefined;
   const recordings = new RecordingsPanel({
     session,
@@ -87,7 +87,7 @@ export function startApp(root: HTMLElement): StartedApp {
     // Replay drives the plots and, when the frames carry poses, the avatar.
     showFrames: (e) => {
       status.plot.push(e);
-      streamOut.onFrames(e.frames, e.count, e.layout);
+      streamOut.onFrames(e.frames, e.count, e.layout, e.pelvisRestM);
       viewer.avatar.start();
       viewer.avatar.showFrames(e);
     },
@@ -211,7 +211,7 @@ export function startApp(root: HTMLElement): StartedApp {
   const firstPose = new Promise<void>((resolve) => {
     if (!demo) return resolve();
     const off = session.frames.on((e) => {
-      const rot = layoutRange(e.layout, 'pose_wxyz');
+      const rot = layoutRange(e.layout, 'pose_local_wxyz');
       if (rot && e.count > 0 && Number.isFinite(e.frames[(e.count - 1) * e.layout.stride + rot[0]]!)) {
         off();
         resolve();

@@ -64,9 +64,9 @@ export class StreamOutPanel {
   }
 
   /** Sends the frames of a batch that carry a pose (the app calls this for every source). */
-  onFrames(frames: Float32Array, count: number, layout: FrameLayout): void {
+  onFrames(frames: Float32Array, count: number, layout: FrameLayout, pelvisRestM: readonly number[] = [0, 0, 0]): void {
     if (this.client.snapshot.state === 'off') return;
-    const message = relayMessage(frames, count, layout);
+    const message = relayMessage(frames, count, layout, pelvisRestM);
     if (message) this.client.send(message, message.length / RELAY_FRAME_FLOATS);
   }
 
