@@ -4,6 +4,7 @@
 // without bound before the limits; each must now be refused with a typed error naming
 // what is wrong (or, for gaps, clamped), fast.
 import { beforeAll, describe, expect, it } from 'vitest';
+import { CORE_FRAME_LAYOUT } from '../../web/src/features/live-capture/shared/pipeline-config';
 import { withPoseFields } from '../../web/src/features/pose/shared/pose-layout';
 import { reprocess } from '../../web/src/features/recordings/client/reprocess';
 import { RECORDING_LIMITS, readRecordingFile, RecordingFileError, RecordingLimitError } from '../../web/src/features/recordings/shared/recording-file';
@@ -59,7 +60,7 @@ describe('hostile recordings', () => {
     const fast = await refusal(() => env.open(withManifest((m) => ((m.pipeline_config as Record<string, unknown>).model_rate_hz = 1e5))));
     expect(fast).toBeInstanceOf(RecordingLimitError);
     expect((fast as RecordingLimitError).limit).toBe('modelRateHz');
-    expect(fast.message).toMatch(/model_rate_hz is 100000, outside 1-240 Hz/);
+    expect(fast.message).toMatch(/model_rate_hz is 100000, outside 10-240 Hz/);
     const long = await refusal(() => env.open(withManifest((m) => (m.duration_s = 5 * 3600))));
     expect((long as RecordingLimitError).limit).toBe('durationS');
     // Unknown config keys would be refused by the core anyway; here, before it.
@@ -169,7 +170,7 @@ describe('hostile recordings', () => {
       expect(e.message, what).toMatch(/frames\.layout/);
     }
     // The core's own layout (sensor names, pairs as [name, name], pose fields) is taken.
-    const coreLayout = withPoseFields(JSON.parse(env.wasm.frameLayout()));
+    const coreLayout = withPoseFields(CORE_FRAME_LAYOUT);
     const twoFrames = new Float32Array(2 * coreLayout.stride).fill(0.5);
     const real = await env.open(recording({ ...p, manifest: { ...p.manifest, frames: { ...p.manifest.frames, layout: coreLayout, stride: coreLayout.stride } }, frames: new Uint8Array(twoFrames.buffer) }));
     expect(real.frames.length).toBe(2 * coreLayout.stride);

@@ -7,9 +7,9 @@ import { readFileSync } from 'node:fs';
 import { gunzipSync } from 'node:zlib';
 import { beforeAll, describe, expect, it } from 'vitest';
 import init, * as wasm from '../../web/src/wasm/pkg/uip_wasm.js';
-import { layoutRange, type FrameLayout } from '../../web/src/features/live-capture/shared/pipeline-config';
+import { CORE_FRAME_LAYOUT, layoutRange, type FrameLayout } from '../../web/src/features/live-capture/shared/pipeline-config';
 import { createPipelineApi } from '../../web/src/features/live-capture/worker/pipeline';
-import { Library, type LoadedRecording } from '../../web/src/features/recordings/client/library';
+import { Library, type FileBridge, type LoadedRecording } from '../../web/src/features/recordings/client/library';
 import type { RecordingStore } from '../../web/src/features/recordings/client/recording-store';
 import { compareFrames, reprocess, type ReprocessBridge } from '../../web/src/features/recordings/client/reprocess';
 import { writeBvh } from '../../web/src/features/recordings/shared/bvh';
@@ -40,11 +40,11 @@ beforeAll(async () => {
     calibrate: async (_s, step, a, b) => api.calibrate(step, a, b),
   };
   const codec = {
-    parseRawStream: async (_s: AbortSignal, file: Uint8Array) => api.parseRawStream(file, false),
+    parseRawStream: async (_s: AbortSignal, file: Uint8Array, allowTruncated = false, maxRecords?: number) => api.parseRawStream(file, allowTruncated, maxRecords),
     encodeRawStream: async (_s: AbortSignal, records: Parameters<typeof api.encodeRawStream>[0]) => api.encodeRawStream(records),
   };
   // Opening a file touches no store (only importing does).
-  library = new Library({} as RecordingStore, codec as unknown as Library['bridge']);
+  library = new Library({} as RecordingStore, () => codec as unknown as FileBridge);
 });
 
 const manifest = (layout: FrameLayout): Omit<RecordingManifest, 'raw' | 'frames'> & { frames: { layout: FrameLayout } } => ({
@@ -104,7 +104,7 @@ describe('recordings from before the rename', () => {
     const n = records.length;
     records.free();
     const current: LoadedRecording = {
-      manifest: { ...manifest({ stride: 0, time_s: 0 }), raw: { file: 'raw.uipraw', notifications: n, crc32: 0 }, frames: { file: 'frames.f32', count: 0, stride: 0, layout: { stride: 0, time_s: 0 }, crc32: 0 } },
+      manifest: { ...manifest(CORE_FRAME_LAYOUT), raw: { file: 'raw.uipraw', notifications: n, crc32: 0 }, frames: { file: 'frames.f32', count: 0, stride: CORE_FRAME_LAYOUT.stride, layout: CORE_FRAME_LAYOUT, crc32: 0 } },
       raw: await library.bridge.parseRawStream(new AbortController().signal, demoRaw),
       frames: new Float32Array(0),
     };

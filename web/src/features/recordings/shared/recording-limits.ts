@@ -34,7 +34,7 @@ export const RECORDING_LIMITS = {
    * `model_rate_hz`): 4 h at 60 Hz. */
   frames: 4 * 3600 * 60,
   /** `pipeline_config.model_rate_hz`, Hz. */
-  modelRateHz: [1, 240] as const,
+  modelRateHz: [10, 240] as const,
   /** A frame's floats (`frames.stride`). */
   stride: 4096,
   /** Calibration steps in `calibration`. */

@@ -1,8 +1,11 @@
 import { describe, expect, it } from 'vitest';
+import { POSE } from '../../../generated/layout';
 import { RELAY_FRAME_FLOATS, relayMessage } from './relay-frames';
 
 // A layout like the pipeline's: other quantities around the pose fields.
-const layout = { stride: 110, time_s: [0, 1] as [number, number], acc_mps2: [1, 6] as [number, number], pose_local_wxyz: [7, 96] as [number, number], root_pos_m: [103, 3] as [number, number] };
+const ROT = POSE.fields.pose_local_wxyz.len;
+const ROOT = POSE.fields.root_pos_m.len;
+const layout = { stride: 7 + ROT + ROOT + 4, time_s: [0, 1] as [number, number], acc_mps2: [1, 6] as [number, number], pose_local_wxyz: [7, ROT] as [number, number], root_pos_m: [7 + ROT, ROOT] as [number, number] };
 const rest = [0, 0.9, 0];
 
 function frames(n: number): Float32Array {
@@ -12,7 +15,7 @@ function frames(n: number): Float32Array {
     f[b] = 10 + k / 60;
     for (let j = 0; j < 24; j++) f.set([1, 0, 0, 0], b + 7 + 4 * j);
     f[b + 7 + 4 * 18 + 2] = 0.5; // a value to find again
-    f.set([0.1 * k, 0, -0.3], b + 103);
+    f.set([0.1 * k, 0, -0.3], b + 7 + ROT);
   }
   return f;
 }
@@ -32,7 +35,7 @@ describe('relayMessage', () => {
     const m = relayMessage(f, 3, layout, rest)!;
     expect(m.length).toBe(2 * RELAY_FRAME_FLOATS);
     expect(m[RELAY_FRAME_FLOATS]).toBeCloseTo(10 + 2 / 60, 5);
-    expect(relayMessage(f, 3, { stride: 110, time_s: [0, 1] }, rest)).toBeUndefined();
+    expect(relayMessage(f, 3, { stride: layout.stride, time_s: [0, 1] }, rest)).toBeUndefined();
     const none = frames(1);
     none[7] = Number.NaN;
     expect(relayMessage(none, 1, layout, rest)).toBeUndefined();
