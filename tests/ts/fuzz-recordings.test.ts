@@ -20,6 +20,8 @@ import { nodeRecordings } from '../support/node-recordings';
 
 const CASES = Number(process.env.UIP_FUZZ_CASES ?? 2000);
 const SEED = Number(process.env.UIP_FUZZ_SEED ?? 1);
+/** First case (to replay one: its index, and UIP_FUZZ_CASES=1). */
+const FROM = Number(process.env.UIP_FUZZ_FROM ?? 0);
 const CASE_LIMIT_MS = 2000;
 const NOTIFICATIONS = 60;
 
@@ -181,7 +183,7 @@ it(`${CASES} fuzzed recordings: each read and re-processed or refused with a typ
     writeFileSync(process.env.UIP_FUZZ_REPORT, JSON.stringify({ ...summary(done), finished: done === CASES, untyped_cases: untyped.slice(0, 50), slow_cases: slow.slice(0, 50) }, null, 1));
   for (let i = 0; i < CASES; i++) {
     if (i > 0 && i % 2000 === 0) save(i);
-    const seed = SEED * 1_000_003 + i;
+    const seed = SEED * 1_000_003 + FROM + i;
     const file = fuzzCase(seed);
     const start = performance.now();
     try {
