@@ -9,7 +9,7 @@
 // `npm test` runs 2,000 cases. For a longer run (docs/results/hostile-inputs.md):
 //   UIP_FUZZ_CASES=100000 UIP_FUZZ_SEED=1 UIP_FUZZ_REPORT=fuzz.json npx vitest run tests/ts/fuzz-recordings.test.ts
 // Seeds 1, 2, 3, ... give disjoint cases (case i of seed s is seed s × 1,000,003 + i), so
-// shards run side by side on several cores.
+// shards run side by side on several cores; UIP_FUZZ_FROM=i UIP_FUZZ_CASES=1 replays one.
 import { writeFileSync } from 'node:fs';
 import { crc32 } from 'node:zlib';
 import { beforeAll, expect, it } from 'vitest';
