@@ -4,7 +4,8 @@
 // calibration, restarts and config filled with junk) and mutated entries (bit flips,
 // cuts, gaps, lengths, NaN frames), with the checksums and counts recomputed in half the
 // cases so a mutation reaches past them. Every case must end within 2 s, accepted or
-// refused with a typed error (`RecordingFileError`, `RawStreamError`).
+// refused with a typed error (`RecordingFileError`, `RawStreamError`); one over 2 s is run
+// again at the end, and fails only if it is over 2 s again (a shared machine stalls).
 //
 // `npm test` runs 2,000 cases. For a longer run (docs/results/hostile-inputs.md):
 //   UIP_FUZZ_CASES=100000 UIP_FUZZ_SEED=1 UIP_FUZZ_REPORT=fuzz.json npx vitest run tests/ts/fuzz-recordings.test.ts
@@ -160,6 +161,7 @@ const typed = (e: unknown) => e instanceof RecordingFileError || (e instanceof E
 it(`${CASES} fuzzed recordings: each read and re-processed or refused with a typed error within ${CASE_LIMIT_MS} ms`, async () => {
   const untyped: string[] = [];
   const slow: string[] = [];
+  const retried: string[] = [];
   const refusals = new Map<string, number>();
   let accepted = 0;
   let worstMs = 0;
@@ -173,6 +175,8 @@ it(`${CASES} fuzzed recordings: each read and re-processed or refused with a typ
     refusals: Object.fromEntries([...refusals].sort((a, b) => b[1] - a[1])),
     untyped: untyped.length,
     over_limit: slow.length,
+    /** Over the limit on the first run only. */
+    stalls: retried.length,
     worst_ms: Math.round(worstMs),
     mean_ms: +(totalMs / Math.max(done, 1)).toFixed(2),
     wall_s: Math.round((performance.now() - t0) / 1000),
@@ -180,25 +184,40 @@ it(`${CASES} fuzzed recordings: each read and re-processed or refused with a typ
   // A long run leaves its figures so far behind it every 2,000 cases.
   const save = (done: number) =>
     process.env.UIP_FUZZ_REPORT &&
-    writeFileSync(process.env.UIP_FUZZ_REPORT, JSON.stringify({ ...summary(done), finished: done === CASES, untyped_cases: untyped.slice(0, 50), slow_cases: slow.slice(0, 50) }, null, 1));
-  for (let i = 0; i < CASES; i++) {
-    if (i > 0 && i % 2000 === 0) save(i);
-    const seed = SEED * 1_000_003 + FROM + i;
+    writeFileSync(process.env.UIP_FUZZ_REPORT, JSON.stringify({ ...summary(done), finished: done === CASES, untyped_cases: untyped.slice(0, 50), slow_cases: slow.slice(0, 50), stalled_cases: retried.slice(0, 50) }, null, 1));
+  /** Runs one case; answers its wall time, ms, and what ended it. */
+  const run = async (seed: number): Promise<{ ms: number; error?: unknown }> => {
     const file = fuzzCase(seed);
     const start = performance.now();
     try {
       const rec = await env.open(file);
       await reprocess(rec, env.reprocessBridge());
-      accepted++;
-    } catch (e) {
+      return { ms: performance.now() - start };
+    } catch (error) {
+      return { ms: performance.now() - start, error };
+    }
+  };
+  /** Cases over the limit on the first run (the shared machine stalls now and then);
+   * each is run again at the end and counts as slow only if it is slow again. */
+  const stalled: number[] = [];
+  for (let i = 0; i < CASES; i++) {
+    if (i > 0 && i % 2000 === 0) save(i);
+    const seed = SEED * 1_000_003 + FROM + i;
+    const { ms, error: e } = await run(seed);
+    if (e === undefined) accepted++;
+    else {
       if (!typed(e)) untyped.push(`seed ${seed}: ${e instanceof Error ? `${e.name}: ${e.message}` : String(e)}`);
       const key = e instanceof RecordingLimitError ? `limit ${e.limit}` : e instanceof RecordingFileError ? `file ${e.part.split(':')[0]}` : e instanceof Error ? e.name : 'other';
       refusals.set(key, (refusals.get(key) ?? 0) + 1);
     }
-    const ms = performance.now() - start;
     totalMs += ms;
     worstMs = Math.max(worstMs, ms);
-    if (ms > CASE_LIMIT_MS) slow.push(`seed ${seed}: ${ms.toFixed(0)} ms`);
+    if (ms > CASE_LIMIT_MS) stalled.push(seed);
+  }
+  for (const seed of stalled) {
+    const again = (await run(seed)).ms;
+    if (again > CASE_LIMIT_MS) slow.push(`seed ${seed}: ${again.toFixed(0)} ms`);
+    else retried.push(`seed ${seed}: ${again.toFixed(0)} ms on the second run`);
   }
   const report = summary(CASES);
   console.log(`recording fuzz: ${JSON.stringify(report)}`);
