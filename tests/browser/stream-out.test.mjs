@@ -6,15 +6,16 @@
 // - the VRChat tracker positions match the avatar's joints on show within 1 mm;
 // - the frame rate the receiver sees over 30 s is within 5 % of the model's (the pose
 //   frames the app made in the same 30 s), also within runs of consecutive frames;
-// then that killing the receiver, and then the relay, leaves capture running and the
-// panel saying so.
+// that a recording's replay streams too; then that killing the receiver, and then the
+// relay, leaves capture running and the panel saying so.
 import assert from 'node:assert/strict';
 import { spawn } from 'node:child_process';
-import { existsSync } from 'node:fs';
+import { existsSync, readFileSync } from 'node:fs';
 import { createInterface } from 'node:readline';
 import { fileURLToPath } from 'node:url';
 import { test } from 'node:test';
 import { until, useApp, watchErrors } from './support/browser.mjs';
+import { addPoseRecording } from './support/recordings.mjs';
 
 const ROOT = fileURLToPath(new URL('../../', import.meta.url));
 const UIP = process.env.UIP_BIN ?? `${ROOT}core-rs/target/release/uip`;
@@ -191,6 +192,36 @@ test('stream out: uip relay -> python-osc gets the app pose as VMC and VRChat OS
   console.log(`VRChat: ${matched} of ${samples.length} avatar samples matched; largest tracker distance from the avatar's joint ${worstMm.toFixed(3)} mm`);
   assert.ok(matched >= samples.length / 3, `only ${matched} of ${samples.length} avatar samples had their frame streamed`);
   assert.ok(worstMm <= 1, `a VRChat tracker is ${worstMm.toFixed(3)} mm from the avatar's joint`);
+
+  // A recording's replay streams too: the library's CMU walk (30 fps, pose frames on a
+  // layout of its own) played with the live source stopped.
+  await page.click('#source-stop');
+  await until(page, () => document.querySelector('[data-testid=source-state]')?.dataset.kind === '', null, { what: 'demo stopped' });
+  const clip = JSON.parse(readFileSync(new URL('../../public/viewer/cmu-02_01.json', import.meta.url)));
+  const id = await addPoseRecording(page);
+  const before = receiver.lines.length;
+  await page.locator(`li[data-id="${id}"] button.rec-replay`).click();
+  const replayed = () => received().slice(before).filter((m) => m.proto === 'vmc');
+  const replayDeadline = Date.now() + 20_000;
+  while (replayed().length < 30) {
+    assert.ok(Date.now() < replayDeadline, `only ${replayed().length} VMC frames from the replay in 20 s`);
+    await page.waitForTimeout(200);
+  }
+  let worstReplay = 0;
+  for (const m of replayed()) {
+    const k = Math.round(m.t * clip.fps);
+    assert.ok(Math.abs(m.t - k / clip.fps) < 1e-4, `replayed frame time ${m.t} is not a clip frame`);
+    const f = clip.frames[k];
+    for (const [name, j] of Object.entries(BONES)) {
+      const [w, x, y, z] = f.rot_wxyz[j];
+      const got = m.bones[name].slice(3);
+      [x, -y, -z, w].forEach((v, i) => (worstReplay = Math.max(worstReplay, Math.abs(got[i] - v))));
+    }
+  }
+  console.log(`replay: ${replayed().length} VMC frames of the recording; largest rotation difference from the clip ${worstReplay.toExponential(2)}`);
+  assert.ok(worstReplay <= 1e-4);
+  await page.click('#source-demo');
+  await until(page, () => (window.uip?.avatar.poses ?? 0) > 5, null, { timeout: 30_000, what: 'demo poses again' });
 
   // The receiver dies: capture goes on, the panel says nobody is listening.
   const posesBefore = await page.evaluate(() => window.uip.avatar.poses);
