@@ -6,6 +6,6 @@ cd "$root"
 bash scripts/setup.sh app
 bash scripts/build.sh
 port=${PORT:-5173}
-# vite preview serves web/dist with the cross-origin isolation headers from
-# vite.config.ts (needed for threaded wasm) and prints the local URL.
+# vite preview serves web/dist with the headers of web/security-headers.json (CSP and
+# the other security headers, COOP/COEP; docs/deploy.md) and prints the local URL.
 exec npx vite preview --port "$port" --strictPort --host "${HOST:-127.0.0.1}"
