@@ -199,6 +199,12 @@ test('stream out: uip relay -> python-osc gets the app pose as VMC and VRChat OS
   await until(page, () => document.querySelector('[data-testid=source-state]')?.dataset.kind === '', null, { what: 'demo stopped' });
   const clip = JSON.parse(readFileSync(new URL('../../public/viewer/cmu-02_01.json', import.meta.url)));
   const id = await addPoseRecording(page);
+  // The demo's last frames still in the relay's jitter buffer arrive first: wait until a
+  // second passes with none.
+  for (let last = -1, k = 0; receiver.lines.length !== last && k < 10; k++) {
+    last = receiver.lines.length;
+    await page.waitForTimeout(1000);
+  }
   const before = receiver.lines.length;
   await page.locator(`li[data-id="${id}"] button.rec-replay`).click();
   const replayed = () => received().slice(before).filter((m) => m.proto === 'vmc');
