@@ -14,7 +14,7 @@ fn finite(v: f64) -> serde_json::Value {
 /// resting, gyr_rad_s, acc_mps2}], pairs: [{a, b, distance_m, raw_distance_m, quality,
 /// age_ms, ranges, accepted, implausible, outliers, rejected}], decode_errors: {code: count},
 /// dropped: {uwb_stale_reports, uwb_conflicts, uwb_bad_entries, uwb_rejected_exchanges,
-/// uwb_resyncs, pair_predict_refused}}`: every input the pipeline could not use is in a
+/// uwb_resyncs, pair_predict_refused, frames_skipped}}`: every input the pipeline could not use is in a
 /// count here.
 pub fn stats_json(s: &PipelineStats) -> String {
     let nodes: Vec<_> = s
@@ -74,6 +74,7 @@ pub fn stats_json(s: &PipelineStats) -> String {
         "uwb_rejected_exchanges": r.rejected_exchanges,
         "uwb_resyncs": r.resyncs,
         "pair_predict_refused": s.dropped.predict_refused,
+        "frames_skipped": s.dropped.frames_skipped,
     });
     json!({"nodes": nodes, "pairs": pairs, "decode_errors": errors, "dropped": dropped}).to_string()
 }

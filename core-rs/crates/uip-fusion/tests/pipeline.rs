@@ -152,6 +152,47 @@ fn vanished_node_degrades_gracefully_and_recovers() {
 }
 
 #[test]
+fn the_frame_clock_stops_when_every_node_is_gone() {
+    let mut p = Pipeline::new(PipelineConfig::default()).unwrap();
+    let nodes = tpose_nodes();
+    let before = stream(&mut p, &nodes, 0..100, |_, _| false); // 4 s of data, the last packet at host 104.008
+    let last_data = before.last().unwrap().time_s;
+    // Every node gone: 5 s of polls, no packets.
+    let mut after = Vec::new();
+    for k in 1..=500 {
+        p.poll(104.008 + k as f64 * 0.01);
+        after.extend(p.take_frames());
+    }
+    assert!(after.iter().all(|f| f.time_s <= 104.008), "no frame past the last data: {:?}", after.last().map(|f| f.time_s));
+    assert!(after.len() <= 8, "{} frames made after the nodes vanished", after.len());
+    // Data again: frames resume from it.
+    let again = stream(&mut p, &nodes, 250..300, |_, _| false);
+    assert!(again.len() > 100 && again[0].time_s > 109.0, "{} frames from {}", again.len(), again[0].time_s);
+    assert!(last_data < again[0].time_s);
+}
+
+#[test]
+fn a_host_clock_jump_is_skipped_not_filled() {
+    let mut p = Pipeline::new(PipelineConfig::default()).unwrap();
+    let nodes = tpose_nodes();
+    let before = stream(&mut p, &nodes, 0..100, |_, _| false).len();
+    // The host clock jumps ahead an hour (a laptop waking) while the nodes keep sending:
+    // their samples now arrive an hour later on the host line.
+    let mut frames = 0;
+    for r in 100..200u32 {
+        let host = 3600.0 + 100.0 + (r + 1) as f64 * 0.04 + 0.008;
+        for bytes in imu_round(&nodes, r, [1_000, 5_000_000, 77, 4_000_000_000, 123_456, 9_999]) {
+            p.push_bytes(&bytes, host);
+        }
+        frames += p.poll(host);
+        p.take_frames();
+    }
+    // Without skipping, the first poll after the jump alone would emit 216,000 frames.
+    assert!(frames < 2 * 60 * 4 + 200, "{frames} frames over 4 s after the jump ({before} before)");
+    assert!(p.stats(3704.0).dropped.frames_skipped > 200_000, "{:?}", p.stats(3704.0).dropped);
+}
+
+#[test]
 fn corrupt_duplicate_and_reordered_packets_are_counted() {
     let mut p = Pipeline::new(PipelineConfig::default()).unwrap();
     let nodes = tpose_nodes();

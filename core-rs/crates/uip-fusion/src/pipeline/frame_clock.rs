@@ -41,6 +41,11 @@ impl Frame {
     }
 }
 
+/// How far (s) beyond `max_wait_s` the frame clock may lag the host clock and still
+/// emit every frame in between: a caller polling late catches up within this, a jump
+/// further ahead is skipped (counted in `PipelineStats::frames_skipped`).
+pub const MAX_CATCH_UP_S: f64 = 1.0;
+
 impl Pipeline {
     /// Nodes that currently hold frames back: heard within the timeout.
     fn active(&self, now_s: f64) -> [bool; SENSOR_COUNT] {
@@ -66,21 +71,36 @@ impl Pipeline {
                 return self.ready.len();
             }
         }
+        if let Some(t) = self.next_frame_s {
+            // The host clock jumped ahead (a laptop waking from sleep, a replay seeking):
+            // skip to the present instead of emitting every missed frame. Frames are due
+            // at most `max_wait_s` behind `now_s`, plus the catch-up a slow caller needs.
+            let behind = now_s - self.config.max_wait_s - MAX_CATCH_UP_S - t;
+            if behind > 0.0 {
+                let skip = (behind / dt).ceil();
+                self.next_frame_s = Some(t + skip * dt);
+                self.frames_skipped += skip as u64;
+            }
+        }
         loop {
             let Some(t) = self.next_frame_s else { break };
             let active = self.active(now_s);
+            if !self.nodes.iter().any(|n| n.newest_host_s().is_some_and(|d| d >= t)) {
+                // No node has data for this frame: there is nothing to make it of (a late
+                // node is held and flagged only while another one is fresh). The clock
+                // stops here and, once the nodes have been gone past the timeout,
+                // restarts from the data when it flows again.
+                if now_s >= t + self.config.node_timeout_s {
+                    self.next_frame_s = None;
+                    for n in &mut self.nodes {
+                        n.first_sample_host_s = None;
+                    }
+                }
+                break;
+            }
             let all_fresh = (0..SENSOR_COUNT).all(|i| !active[i] || self.nodes[i].newest_host_s().is_some_and(|n| n >= t));
             let any_data = self.nodes.iter().any(|n| !n.history.is_empty());
             if !any_data || !(all_fresh || now_s >= t + self.config.max_wait_s) || t > now_s + dt {
-                break;
-            }
-            if !(0..SENSOR_COUNT).any(|i| active[i]) && now_s >= t + self.config.node_timeout_s {
-                // Everyone vanished: stop the clock rather than emit frames of nothing;
-                // restart when data flows again.
-                self.next_frame_s = None;
-                for n in &mut self.nodes {
-                    n.first_sample_host_s = None;
-                }
                 break;
             }
             let frame = self.make_frame(t);

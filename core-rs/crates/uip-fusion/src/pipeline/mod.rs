@@ -23,7 +23,7 @@ mod ranges;
 mod stats;
 
 pub use calibrate::{CalibrationError, CalibrationStep, NodeCalibration, MAX_TPOSE_ERROR_DEG};
-pub use frame_clock::Frame;
+pub use frame_clock::{Frame, MAX_CATCH_UP_S};
 pub use ingest::MAX_BRIDGED_GAP_S;
 pub use ranges::RangeCounters;
 pub use stats::{DroppedCounters, NodeStats, PairStats, PipelineStats};
@@ -102,6 +102,8 @@ pub struct Pipeline {
     decode_errors: Vec<(&'static str, u64)>,
     /// Pair-filter predictions refused for a non-finite input (shown with the stats).
     predict_refused: u64,
+    /// Frames the clock skipped over a host clock jump ([`frame_clock::MAX_CATCH_UP_S`]).
+    frames_skipped: u64,
     latest_host_s: f64,
     /// Mount points in the T-pose, model world, m: seed each pair filter's direction.
     tpose_mounts_m: [DVec3; SENSOR_COUNT],
@@ -155,6 +157,7 @@ impl Pipeline {
             ready: VecDeque::new(),
             decode_errors: Vec::new(),
             predict_refused: 0,
+            frames_skipped: 0,
             latest_host_s: f64::NEG_INFINITY,
         })
     }

@@ -86,6 +86,8 @@ pub struct DroppedCounters {
     pub ranging: RangingStats,
     /// Pair-filter predictions refused for a non-finite acceleration or orientation.
     pub predict_refused: u64,
+    /// Frames skipped over a host clock jump instead of emitted.
+    pub frames_skipped: u64,
 }
 
 impl Pipeline {
@@ -130,7 +132,7 @@ impl Pipeline {
             nodes,
             pairs,
             decode_errors: self.decode_errors.clone(),
-            dropped: DroppedCounters { ranging: self.ranging.stats(), predict_refused: self.predict_refused },
+            dropped: DroppedCounters { ranging: self.ranging.stats(), predict_refused: self.predict_refused, frames_skipped: self.frames_skipped },
         }
     }
 }
