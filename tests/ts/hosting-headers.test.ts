@@ -18,12 +18,18 @@ function block(lang: string): string {
 }
 
 describe('hosting configs', () => {
-  it('the CSP allows only this origin, wasm, workers and the local relay, and no framing', () => {
+  it('the CSP runs code of this origin only, fetches only what links and the local relay need, and allows no framing', () => {
     const csp = headers.security['Content-Security-Policy'];
+    const directive = (name: string) => csp.split(';').map((d) => d.trim()).find((d) => d.startsWith(`${name} `)) ?? '';
     expect(csp).toContain("default-src 'self'");
-    expect(csp).toContain("script-src 'self' 'wasm-unsafe-eval'");
+    expect(directive('script-src')).toBe("script-src 'self' 'wasm-unsafe-eval'");
+    expect(directive('worker-src')).toBe("worker-src 'self'");
     expect(csp).toContain("frame-ancestors 'none'");
-    expect(csp).not.toMatch(/unsafe-inline|https?:|\*\.|'unsafe-eval'/);
+    expect(csp).not.toMatch(/unsafe-inline|\*\.|'unsafe-eval'/);
+    // Only connect-src reaches other origins: ?session= links (HTTPS with CORS, or this
+    // computer) and the relay's WebSocket on this computer.
+    for (const d of csp.split(';').map((x) => x.trim()).filter((x) => !x.startsWith('connect-src '))) expect(d).not.toMatch(/https?:|ws:/);
+    expect(directive('connect-src')).toBe("connect-src 'self' blob: data: https: http://127.0.0.1:* http://localhost:* ws://127.0.0.1:* ws://localhost:*");
     expect(headers.security['X-Content-Type-Options']).toBe('nosniff');
     expect(headers.security['Referrer-Policy']).toBe('no-referrer');
   });
