@@ -56,9 +56,20 @@ if [ -f "$req" ]; then
   [ -f "$constraints" ] && pin=(-c "$constraints")
   py_want=$(cat "$req" "${pin[@]:1}" | sha256sum | cut -d' ' -f1)  # requirements + pins
   if [ "$(cat "$py_stamp" 2>/dev/null || true)" != "$py_want" ]; then
+    # PyPI's torch wheel is a CUDA build: about 6 GB once installed. pip's wheel cache
+    # would hold a second copy, so it is off; a disk that looks too small is named before
+    # pip's own OSError half way through.
+    need_mb=500
+    if [ "$level" = test ] && ! compgen -G ".venv/lib/python3*/site-packages/torch" >/dev/null; then
+      need_mb=9000
+    fi
+    free_mb=$(df -Pm .venv | awk 'NR==2 {print $4}')
+    if [ "${free_mb:-0}" -lt "$need_mb" ]; then
+      echo "setup: warning: $req needs about $need_mb MB free beside .venv; $free_mb MB is" >&2
+    fi
     log "pip install -r $req ${pin[*]}"
-    .venv/bin/pip install -q --upgrade pip "${pin[@]}"
-    .venv/bin/pip install -q -r "$req" "${pin[@]}"
+    .venv/bin/pip install -q --no-cache-dir --upgrade pip "${pin[@]}"
+    .venv/bin/pip install -q --no-cache-dir -r "$req" "${pin[@]}"
     echo "$py_want" >"$py_stamp"
   fi
 fi
