@@ -81,7 +81,7 @@ const fn const_str_eq(a: &str, b: &str) -> bool {
 
 /// One pipeline frame, in order. Sensors in [`SensorId::ALL`] order, pairs in
 /// [`Pair::index`] order.
-pub const FRAME_FIELDS: [Field; 9] = [
+pub const FRAME_FIELDS: [Field; 10] = [
     field("time_s", &[], "s", "host time of the frame (f32: for ordering and plots)"),
     field("model_input", &[MODEL_INPUT_LEN], "see model_input", "the pose model's input for this frame"),
     field("ori_world_wxyz", &[SENSOR_COUNT, 4], "quaternion w x y z, per sensor", "segment orientation, model world (y up)"),
@@ -91,6 +91,12 @@ pub const FRAME_FIELDS: [Field; 9] = [
     field("distance_age_s", &[PAIR_COUNT], "s, per pair", "time since the pair's last accepted range (infinite if none)"),
     field("raw_distance_m", &[PAIR_COUNT], "m, per pair", "latest calibrated raw range (NaN if none)"),
     field("node_stale", &[SENSOR_COUNT], "0 or 1, per sensor", "1: the node had no fresh data for this frame"),
+    field(
+        "node_heading_lost",
+        &[SENSOR_COUNT],
+        "0 or 1, per sensor",
+        "1: the node's heading is off by an unknown angle since a data gap or a reboot",
+    ),
 ];
 
 /// Floats per pipeline frame.
@@ -141,7 +147,7 @@ const _: () = assert!(offset_of(&MODEL_INPUT_FIELDS, "dist_over_head_pelvis") ==
 
 
 /// One frame's values in [`FRAME_FIELDS`] order: the only place that flattens a
-/// [`Frame`], for wasm (as f32) and Python alike. `node_stale` is 1.0 or 0.0.
+/// [`Frame`], for wasm (as f32) and Python alike. The per-sensor flags are 1.0 or 0.0.
 #[must_use]
 pub fn frame_values(frame: &Frame, fallback_normaliser_m: f64) -> [f64; FRAME_STRIDE] {
     let mut out = [0.0; FRAME_STRIDE];
@@ -161,6 +167,7 @@ pub fn frame_values(frame: &Frame, fallback_normaliser_m: f64) -> [f64; FRAME_ST
     put(&mut frame.distance_age_s.into_iter());
     put(&mut frame.raw_distance_m.into_iter());
     put(&mut frame.node_stale.into_iter().map(|b| if b { 1.0 } else { 0.0 }));
+    put(&mut frame.heading_lost.into_iter().map(|b| if b { 1.0 } else { 0.0 }));
     debug_assert_eq!(at, FRAME_STRIDE);
     out
 }
@@ -231,6 +238,7 @@ mod tests {
             distance_age_s: [0.125; PAIR_COUNT],
             raw_distance_m: [0.75; PAIR_COUNT],
             node_stale: [true; SENSOR_COUNT],
+            heading_lost: core::array::from_fn(|i| i == SENSOR_COUNT - 1),
         };
         let v = frame_values(&frame, 0.6);
         assert_eq!(v[frame_offset("time_s")], 12.5);
@@ -241,7 +249,9 @@ mod tests {
         assert_eq!(v[frame_offset("distance_var_m2")], 0.25);
         assert_eq!(v[frame_offset("distance_age_s")], 0.125);
         assert_eq!(v[frame_offset("raw_distance_m")], 0.75);
-        assert_eq!(v[FRAME_STRIDE - 1], 1.0);
+        assert_eq!(v[frame_offset("node_stale")], 1.0);
+        let h = frame_offset("node_heading_lost");
+        assert_eq!(&v[h..h + SENSOR_COUNT], &[0.0, 0.0, 0.0, 0.0, 0.0, 1.0]);
         let m = frame_offset("model_input");
         let input = frame.model_input(0.6);
         assert_eq!(v[m + DIST_OFFSET], f64::from(input[DIST_OFFSET]));

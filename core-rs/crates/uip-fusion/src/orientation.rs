@@ -268,6 +268,15 @@ impl OrientationFilter {
         }
     }
 
+    /// Restarts the filter's low-passed gravity direction, as at power-on, keeping its
+    /// orientation and bias. After a gap in the samples that direction is stale: it is
+    /// held in the gyro-integrated frame, which misses the rotation made meanwhile, and
+    /// would pull the tilt off for seconds (`tau_acc`) while it decays. Restarted, the
+    /// tilt follows the new samples' mean at once.
+    pub fn restart_tilt(&mut self) {
+        self.vqf.state_mut().acc_lp_state = [[f64::NAN; 2]; 3];
+    }
+
     /// The 6D orientation: rotation from the sensor frame to this node's earth frame
     /// (z up, arbitrary heading), `v_E = q * v_S`.
     #[must_use]

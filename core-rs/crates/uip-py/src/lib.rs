@@ -131,7 +131,8 @@ impl Pipeline {
 
     /// Frames emitted so far, one array per field of `uip_fusion::layout::FRAME_FIELDS`
     /// (the names and shapes of `layout()["frame"]`): float64 `(N, *shape)`, except
-    /// `model_input` float32 (the model's dtype) and `node_stale` bool. Clears them.
+    /// `model_input` float32 (the model's dtype) and the per-sensor flags (`node_stale`,
+    /// `node_heading_lost`) bool. Clears them.
     fn take_frames<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
         use numpy::ndarray::{ArrayD, Axis, IxDyn};
         use uip_fusion::layout::{frame_values, FRAME_FIELDS, FRAME_STRIDE};
@@ -150,7 +151,7 @@ impl Pipeline {
                 .map_err(|e| PyValueError::new_err(e.to_string()))?;
             match f.name {
                 "model_input" => d.set_item(f.name, values.mapv(|v| v as f32).into_pyarray(py))?,
-                "node_stale" => d.set_item(f.name, values.mapv(|v| v != 0.0).into_pyarray(py))?,
+                "node_stale" | "node_heading_lost" => d.set_item(f.name, values.mapv(|v| v != 0.0).into_pyarray(py))?,
                 _ => d.set_item(f.name, values.into_pyarray(py))?,
             }
             at += f.len;

@@ -180,6 +180,7 @@ impl Pipeline {
                 for (node, s) in self.nodes.iter_mut().zip(solved) {
                     node.calibration.earth_heading = s.earth_heading;
                     node.calibration.sensor_to_segment = s.sensor_to_segment;
+                    node.heading.reset();
                 }
                 self.reset_pair_filters();
             }

@@ -2,8 +2,9 @@
 //! interpolated to the frame time, the pair filters advanced to it).
 
 use glam::{DQuat, DVec3};
-use uip_proto::{PAIR_COUNT, SENSOR_COUNT};
+use uip_proto::{SensorId, PAIR_COUNT, SENSOR_COUNT};
 
+use super::heading::reference_of;
 use super::Pipeline;
 use crate::features::{self, MODEL_INPUT_LEN};
 
@@ -26,6 +27,9 @@ pub struct Frame {
     pub raw_distance_m: [f64; PAIR_COUNT],
     /// Node had no fresh data for this frame (held at its last state, or absent).
     pub node_stale: [bool; SENSOR_COUNT],
+    /// Node's heading is off by an unknown angle since a gap or reboot
+    /// ([`super::Heading::Lost`]): its orientation about the vertical is not to be trusted.
+    pub heading_lost: [bool; SENSOR_COUNT],
 }
 
 impl Frame {
@@ -85,6 +89,19 @@ impl Pipeline {
         loop {
             let Some(t) = self.next_frame_s else { break };
             let active = self.active(now_s);
+            if !self.nodes.iter().any(|n| n.fresh_at(t)) {
+                // Every node has a gap at `t` but data after it, and the frame is due:
+                // the frames of the gap would be made of nothing. Skip them to where the
+                // data resumes.
+                if let Some(resume) = self.nodes.iter().filter_map(|n| n.first_sample_after(t)).reduce(f64::min) {
+                    if now_s >= t + self.config.max_wait_s && resume > t + dt {
+                        let skip = ((resume - t) / dt).floor();
+                        self.next_frame_s = Some(t + skip * dt);
+                        self.frames_skipped += skip as u64;
+                        continue;
+                    }
+                }
+            }
             if !self.nodes.iter().any(|n| n.newest_host_s().is_some_and(|d| d >= t)) {
                 // No node has data for this frame: there is nothing to make it of (a late
                 // node is held and flagged only while another one is fresh). The clock
@@ -118,9 +135,11 @@ impl Pipeline {
             if let Some((q, a)) = n.at(t) {
                 ori_world[i] = q;
                 acc_world[i] = a;
-                node_stale[i] = !n.newest_host_s().is_some_and(|newest| newest >= t);
+                node_stale[i] = !n.fresh_at(t);
             }
         }
+        self.track_headings(t, &mut ori_world, &mut acc_world, &node_stale);
+        let heading_lost = core::array::from_fn(|i| self.nodes[i].heading.state.is_lost());
         let pairs = self.advance_pairs(t, &ori_world, &acc_world, &node_stale);
         Frame {
             time_s: t,
@@ -131,6 +150,37 @@ impl Pipeline {
             distance_age_s: pairs.distance_age_s,
             raw_distance_m: pairs.raw_distance_m,
             node_stale,
+            heading_lost,
+        }
+    }
+
+    /// Feeds every node's heading tracker with this frame and applies a re-estimated
+    /// heading to the node's calibration and to this frame's values.
+    fn track_headings(&mut self, t: f64, ori_world: &mut [DQuat; SENSOR_COUNT], acc_world: &mut [DVec3; SENSOR_COUNT], stale: &[bool; SENSOR_COUNT]) {
+        let dt = 1.0 / self.config.model_rate_hz;
+        for id in SensorId::ALL {
+            let (i, r) = (id.index(), reference_of(id).index());
+            let lost = self.nodes[i].heading.state.is_lost();
+            if stale[i] || self.nodes[i].history.is_empty() || (lost && !self.config.reestimate_heading) {
+                continue;
+            }
+            let reference_usable = !stale[r] && !self.nodes[r].history.is_empty() && !self.nodes[r].heading.state.is_lost();
+            let correction = if reference_usable {
+                self.nodes[i].heading.observe(ori_world[i], ori_world[r], reference_of(id), dt, t)
+            } else {
+                // Every reference lost too: the pelvis becomes the body's reference.
+                if id == SensorId::Pelvis {
+                    self.nodes[i].heading.reanchor(t);
+                }
+                None
+            };
+            let Some(yaw) = correction else { continue };
+            // The same yaw about earth z (E2W maps earth z to world y).
+            let cal = &mut self.nodes[i].calibration;
+            cal.earth_heading = (DQuat::from_rotation_z(yaw) * cal.earth_heading).normalize();
+            let turn = DQuat::from_axis_angle(crate::frames::MODEL_UP, yaw);
+            ori_world[i] = (turn * ori_world[i]).normalize();
+            acc_world[i] = turn * acc_world[i];
         }
     }
 }

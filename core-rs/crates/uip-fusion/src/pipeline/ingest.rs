@@ -7,6 +7,7 @@ use std::collections::VecDeque;
 use glam::{DQuat, DVec3};
 use uip_proto::{ImuBatch, SensorId, Status};
 
+use super::heading::{HeadingLoss, HeadingTracker};
 use super::{NodeCalibration, Pipeline};
 use crate::orientation::OrientationFilter;
 use crate::timing::{ClockMap, SeqEvent, SeqTracker, Unwrap32};
@@ -32,6 +33,16 @@ pub(super) struct NodeSample {
 /// 6° for a wrist swinging at 150°/s, which VQF 6D never recovers in heading. A gap
 /// longer than this (a node out of range) is not guessed at.
 pub const MAX_BRIDGED_GAP_S: f64 = 0.25;
+
+/// A node clock that steps back by more than this (s) has rebooted; a smaller step back,
+/// or one ahead that neither lost packets nor the host clock explain, is a clock step.
+const REBOOT_STEP_BACK_S: f64 = 1.0;
+
+/// A gap longer than this (node time, s) also restarts the filter's gravity estimate
+/// ([`OrientationFilter::restart_tilt`]). Measured on a walk (`tests/live_faults.rs`): a
+/// 0.3 s gap leaves the wrist's end error 0.9° lower without the restart, 1 s and 5 s
+/// gaps 0.5° and 3.3° lower with it.
+const TILT_RESTART_GAP_S: f64 = 0.5;
 
 /// Seconds of processed samples kept per node: covers interpolation, calibration
 /// windows (a still period or T-pose of a few seconds) and plots.
@@ -112,6 +123,14 @@ pub(super) struct Node {
     /// accelerometer (m/s²) before offsets.
     last_input: Option<(i64, DVec3, DVec3)>,
     pub(super) first_sample_host_s: Option<f64>,
+    /// Whether the node's heading can be trusted (see [`super::heading`]).
+    pub(super) heading: HeadingTracker,
+    /// Added to the node's (unwrapped) time stamps, µs: undoes its clock steps.
+    clock_shift_us: i64,
+    /// Clock steps undone (see [`Node::undo_clock_step`]).
+    pub(super) clock_steps: u32,
+    /// Host time of the newest IMU batch taken, s.
+    last_imu_host_s: Option<f64>,
 }
 
 impl Node {
@@ -136,6 +155,10 @@ impl Node {
             imu_before_rate: 0,
             last_input: None,
             first_sample_host_s: None,
+            heading: HeadingTracker::default(),
+            clock_shift_us: 0,
+            clock_steps: 0,
+            last_imu_host_s: None,
         }
     }
 
@@ -145,8 +168,11 @@ impl Node {
     }
 
     /// A reboot restarts clocks, sequence numbers, the sample period and the filter;
-    /// calibration stays (the node is still strapped on the same way).
-    fn reboot(&mut self) {
+    /// calibration stays (the node is still strapped on the same way) but the new
+    /// filter's heading is its own: lost until re-estimated or recalibrated. The last
+    /// status is forgotten, so the new boot's first status is not taken for a second
+    /// reboot.
+    fn reboot(&mut self, host_s: f64) {
         self.unwrap.reset();
         self.clock.reset();
         self.imu_seq.reset();
@@ -156,7 +182,45 @@ impl Node {
         self.filter = None;
         self.newest_node_us = None;
         self.last_input = None;
+        self.clock_shift_us = 0;
+        self.last_imu_host_s = None;
+        self.status = None;
         self.reboots += 1;
+        self.heading.lose(HeadingLoss::Reboot, host_s);
+    }
+
+    /// Node time of raw time stamp `raw_us`, µs: unwrapped, clock steps undone.
+    fn node_time_us(&mut self, raw_us: u32) -> i64 {
+        self.unwrap.unwrap(raw_us) + self.clock_shift_us
+    }
+
+    /// Undoes a step of the node's clock between the newest sample taken and a new batch
+    /// (`first_us`..`last_us`, node time) whose sequence number says it follows with
+    /// `missing` batches lost, received at `host_s`. Returns the shift applied, µs.
+    ///
+    /// A step back that is no reboot (under [`REBOOT_STEP_BACK_S`]) would have every
+    /// sample up to the old newest dropped as already seen; a step ahead would map the
+    /// samples seconds into the future and leave a false gap. Neither is a real gap when
+    /// the sequence numbers and the host clock say the batches kept coming: then the new
+    /// batch is put where its sequence number says, and the samples stay continuous.
+    fn undo_clock_step(&mut self, first_us: i64, last_us: i64, batch_len: usize, missing: u16, host_s: f64) -> i64 {
+        let (Some(newest), Some(period_us), Some(prev_host_s)) = (self.newest_node_us, self.period.period_us(), self.last_imu_host_s) else {
+            return 0;
+        };
+        let node_advance_s = (first_us - newest) as f64 * 1e-6;
+        let host_advance_s = (host_s - prev_host_s).max(0.0);
+        // Lost batches explain a gap; so does the host clock having moved on as far.
+        let slack_s = if missing == 0 { MAX_BRIDGED_GAP_S } else { REBOOT_STEP_BACK_S };
+        let stepped_back = last_us <= newest;
+        let stepped_ahead = node_advance_s > host_advance_s + slack_s;
+        if !(stepped_back || stepped_ahead) {
+            return 0;
+        }
+        let expected_us = (period_us * (1.0 + f64::from(missing) * batch_len as f64)).round() as i64;
+        let shift = newest + expected_us - first_us;
+        self.clock_shift_us += shift;
+        self.clock_steps += 1;
+        shift
     }
 
     /// Feeds one sample (before offsets) to the filter and, once the clock map has
@@ -205,10 +269,20 @@ impl Node {
 
     /// Bridges missing samples between the last one fed and the next one (`node_us`,
     /// raw values) by linear interpolation, on the node's own sample grid.
-    fn bridge_gap(&mut self, node_us: i64, gyr_raw: DVec3, acc_raw: DVec3) {
+    /// A longer gap loses the node's heading.
+    fn bridge_gap(&mut self, node_us: i64, gyr_raw: DVec3, acc_raw: DVec3, host_s: f64) {
         let (Some((last_us, last_gyr, last_acc)), Some(period_us)) = (self.last_input, self.period.period_us()) else { return };
         let gap_us = (node_us - last_us) as f64;
-        if gap_us < 1.5 * period_us || gap_us > MAX_BRIDGED_GAP_S * 1e6 {
+        if gap_us > MAX_BRIDGED_GAP_S * 1e6 {
+            self.heading.lose(HeadingLoss::Gap { seconds: gap_us * 1e-6 }, host_s);
+            if gap_us > TILT_RESTART_GAP_S * 1e6 {
+                if let Some(f) = self.filter.as_mut() {
+                    f.restart_tilt();
+                }
+            }
+            return;
+        }
+        if gap_us < 1.5 * period_us {
             return;
         }
         let missing = (gap_us / period_us).round() as i64 - 1;
@@ -239,6 +313,25 @@ impl Node {
 
     pub(super) fn newest_host_s(&self) -> Option<f64> {
         self.history.back().map(|s| s.host_s)
+    }
+
+    /// True when the node has samples around host time `t` no further apart than the
+    /// longest bridged gap: its state at `t` is measured, not held or interpolated
+    /// across a gap (the samples before and after a long gap are both real, but nothing
+    /// between them is).
+    pub(super) fn fresh_at(&self, t: f64) -> bool {
+        let idx = self.history.partition_point(|s| s.host_s < t);
+        let Some(after) = self.history.get(idx) else { return false };
+        match idx.checked_sub(1).and_then(|i| self.history.get(i)) {
+            Some(before) => after.host_s - before.host_s <= MAX_BRIDGED_GAP_S,
+            None => after.host_s - t <= MAX_BRIDGED_GAP_S,
+        }
+    }
+
+    /// Host time of the node's first sample after `t`, if any.
+    pub(super) fn first_sample_after(&self, t: f64) -> Option<f64> {
+        let idx = self.history.partition_point(|s| s.host_s <= t);
+        self.history.get(idx).map(|s| s.host_s)
     }
 
     /// VQF's rest detector (false before the filter exists).
@@ -275,8 +368,9 @@ impl Pipeline {
         if node.status_seq.observe(seq) == SeqEvent::Duplicate {
             return;
         }
-        if node.status.is_some_and(|old| status.uptime_ms < old.uptime_ms) {
-            node.reboot();
+        // Uptime back by more than a second: a reboot (the same rule as the IMU clock's).
+        if node.status.is_some_and(|old| f64::from(status.uptime_ms) + REBOOT_STEP_BACK_S * 1e3 < f64::from(old.uptime_ms)) {
+            node.reboot(host_s);
         }
         node.status = Some(*status);
         node.last_heard_host_s = Some(host_s);
@@ -292,21 +386,26 @@ impl Pipeline {
         // A node clock that jumps back by more than a second is a reboot. Checked before
         // the sequence number: a rebooted node restarts its sequence too, and its new
         // batches would otherwise be dropped as duplicates of the old ones.
-        let last_us = node.unwrap.unwrap(batch.sample_time_us(last));
-        if node.newest_node_us.is_some_and(|n| last_us < n - 1_000_000) {
-            node.reboot();
-            node.unwrap.unwrap(batch.sample_time_us(last));
+        let last_us = node.node_time_us(batch.sample_time_us(last));
+        if node.newest_node_us.is_some_and(|n| (last_us as f64) < n as f64 - REBOOT_STEP_BACK_S * 1e6) {
+            node.reboot(host_s);
+            node.node_time_us(batch.sample_time_us(last));
         }
         let event = node.imu_seq.observe(seq);
-        if matches!(event, SeqEvent::Duplicate | SeqEvent::Late) {
+        let missing = match event {
+            SeqEvent::InOrder => 0,
+            SeqEvent::Gap(n) => n,
             // A late batch cannot be fed to the filter out of order: it is counted (it
             // fills the loss statistics) and dropped.
-            return;
-        }
+            SeqEvent::Duplicate | SeqEvent::Late => return,
+        };
         node.last_heard_host_s = Some(host_s);
         let acc_scale = batch.accel_range.mps2_per_lsb();
         let gyr_scale = batch.gyro_range.rad_s_per_lsb();
-        let times_us: Vec<i64> = (0..samples.len()).map(|i| node.unwrap.unwrap(batch.sample_time_us(i))).collect();
+        let mut times_us: Vec<i64> = (0..samples.len()).map(|i| node.node_time_us(batch.sample_time_us(i))).collect();
+        let shift = node.undo_clock_step(times_us[0], times_us[last], samples.len(), missing, host_s);
+        times_us.iter_mut().for_each(|t| *t += shift);
+        node.last_imu_host_s = Some(host_s);
         node.learn_period(&times_us);
         for (i, (s, &node_us)) in samples.iter().zip(&times_us).enumerate() {
             if node.newest_node_us.is_some_and(|n| node_us <= n) {
@@ -326,7 +425,7 @@ impl Pipeline {
             }
             let gyr = DVec3::new(s.gyr[0] as f64, s.gyr[1] as f64, s.gyr[2] as f64) * gyr_scale;
             let acc = DVec3::new(s.acc[0] as f64, s.acc[1] as f64, s.acc[2] as f64) * acc_scale;
-            node.bridge_gap(node_us, gyr, acc);
+            node.bridge_gap(node_us, gyr, acc, host_s);
             node.process(node_us, gyr, acc);
         }
         while node.history.front().is_some_and(|f| host_s - f.host_s > HISTORY_S) {

@@ -18,12 +18,14 @@
 
 mod calibrate;
 mod frame_clock;
+mod heading;
 mod ingest;
 mod ranges;
 mod stats;
 
 pub use calibrate::{CalibrationError, CalibrationStep, NodeCalibration, MAX_TPOSE_ERROR_DEG};
 pub use frame_clock::{Frame, MAX_CATCH_UP_S};
+pub use heading::{Heading, HeadingLoss, REESTIMATE_WINDOW_S};
 pub use ingest::MAX_BRIDGED_GAP_S;
 pub use ranges::RangeCounters;
 pub use stats::{DroppedCounters, NodeStats, PairStats, PipelineStats};
@@ -69,6 +71,9 @@ pub struct PipelineConfig {
     pub range_sigma_nlos_m: f64,
     /// Link quality (0..=255) below which a range is treated as occluded.
     pub nlos_quality_threshold: u8,
+    /// Re-estimate a lost heading from the body ([`Heading`]); off, a lost heading stays
+    /// lost until the next T-pose.
+    pub reestimate_heading: bool,
 }
 
 impl Default for PipelineConfig {
@@ -83,6 +88,7 @@ impl Default for PipelineConfig {
             range_sigma_los_m: 0.051,
             range_sigma_nlos_m: 0.083,
             nlos_quality_threshold: 128,
+            reestimate_heading: true,
         }
     }
 }

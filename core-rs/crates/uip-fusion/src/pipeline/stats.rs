@@ -3,7 +3,7 @@
 use glam::DVec3;
 use uip_proto::{Pair, SensorId, Status, PAIR_COUNT, SENSOR_COUNT};
 
-use super::{Pipeline, RangeCounters};
+use super::{Heading, Pipeline, RangeCounters};
 use crate::uwb::ranging::RangingStats;
 
 /// Counters and health of one node.
@@ -37,6 +37,13 @@ pub struct NodeStats {
     pub status: Option<Status>,
     /// Reboots detected.
     pub reboots: u32,
+    /// Clock steps of the node undone (its time stamps jumped while its packets kept
+    /// coming in sequence).
+    pub clock_steps: u32,
+    /// Whether its heading can be trusted.
+    pub heading: Heading,
+    /// Seconds since the heading was lost or re-estimated (`None` while trusted).
+    pub heading_changed_s_ago: Option<f64>,
     /// VQF rest detector.
     pub resting: bool,
     /// Latest gyro sample after offsets, rad/s.
@@ -111,6 +118,12 @@ impl Pipeline {
                 last_heard_s_ago: n.last_heard_host_s.map(|t| (now_s - t).max(0.0)),
                 status: n.status,
                 reboots: n.reboots,
+                clock_steps: n.clock_steps,
+                heading: n.heading.state,
+                heading_changed_s_ago: match n.heading.state {
+                    Heading::Trusted => None,
+                    Heading::Lost { since_s: t, .. } | Heading::Reestimated { at_s: t, .. } => Some((now_s - t).max(0.0)),
+                },
                 resting: n.resting(),
                 latest_gyr_rad_s: n.latest_signals().map(|s| s.0),
                 latest_acc_mps2: n.latest_signals().map(|s| s.1),
