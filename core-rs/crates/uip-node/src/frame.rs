@@ -33,7 +33,7 @@
 //! Decoding never panics; every malformed input is a [`FrameError`].
 
 use uip_proto::twr::DwTimestamp;
-use uip_proto::{AccelRange, GyroRange, LinkQuality, RxEntry, SensorId, UwbTimestamps, MAX_PEERS};
+use uip_proto::{AccelRange, BoundedList, GyroRange, LinkQuality, RxEntry, SensorId, UwbTimestamps, MAX_PEERS};
 
 use crate::timing::ROUND_TICKS;
 
@@ -102,8 +102,7 @@ pub struct FrameImu {
     pub accel_range: AccelRange,
     /// Gyroscope full scale of every sample.
     pub gyro_range: GyroRange,
-    len: u8,
-    samples: [FrameSample; MAX_FRAME_IMU_SAMPLES],
+    samples: BoundedList<FrameSample, MAX_FRAME_IMU_SAMPLES>,
 }
 
 impl FrameImu {
@@ -114,25 +113,19 @@ impl FrameImu {
             t0_us,
             accel_range,
             gyro_range,
-            len: 0,
-            samples: [FrameSample { dt_us: 0, acc: [0; 3], gyr: [0; 3] }; MAX_FRAME_IMU_SAMPLES],
+            samples: BoundedList::new(FrameSample { dt_us: 0, acc: [0; 3], gyr: [0; 3] }),
         }
     }
 
     /// Adds a sample (its `dt_us` is after `t0_us`); gives it back when full.
     pub fn push(&mut self, s: FrameSample) -> Result<(), FrameSample> {
-        if self.len as usize >= MAX_FRAME_IMU_SAMPLES {
-            return Err(s);
-        }
-        self.samples[self.len as usize] = s;
-        self.len += 1;
-        Ok(())
+        self.samples.push(s)
     }
 
     /// The samples, oldest first.
     #[must_use]
     pub fn samples(&self) -> &[FrameSample] {
-        &self.samples[..self.len as usize]
+        self.samples.as_slice()
     }
 }
 

@@ -28,7 +28,7 @@
 
 use uip_proto::twr::{DwTimestamp, DEFAULT_ANTENNA_DELAY};
 use uip_proto::{
-    AccelRange, Body, ErrorFlags, GyroRange, ImuBatch, ImuSample, LinkQuality, Packet, RxEntry,
+    AccelRange, Body, BoundedList, ErrorFlags, GyroRange, ImuBatch, ImuSample, LinkQuality, Packet, RxEntry,
     SensorId, Status, UwbTimestamps, MAX_IMU_SAMPLES, SENSOR_COUNT,
 };
 
@@ -209,10 +209,10 @@ pub struct Node {
     last_tx: Option<(u16, DwTimestamp)>,
     accel_range: AccelRange,
     gyro_range: GyroRange,
-    window: [ImuReading; MAX_FRAME_IMU_SAMPLES],
-    window_len: usize,
-    own_imu: [ImuReading; OWN_IMU_CAPACITY],
-    own_len: usize,
+    /// The newest samples, for the next frame.
+    window: BoundedList<ImuReading, MAX_FRAME_IMU_SAMPLES>,
+    /// Samples since the last round, for this node's own BLE batches.
+    own_imu: BoundedList<ImuReading, OWN_IMU_CAPACITY>,
     last_imu_t: Option<u32>,
     overflow_frame: bool,
     overflow_ble: bool,
@@ -241,10 +241,8 @@ impl Node {
             last_tx: None,
             accel_range: AccelRange::G16,
             gyro_range: GyroRange::Dps2000,
-            window: [ZERO; MAX_FRAME_IMU_SAMPLES],
-            window_len: 0,
-            own_imu: [ZERO; OWN_IMU_CAPACITY],
-            own_len: 0,
+            window: BoundedList::new(ZERO),
+            own_imu: BoundedList::new(ZERO),
             last_imu_t: None,
             overflow_frame: false,
             overflow_ble: false,
@@ -469,19 +467,10 @@ impl Node {
             }
         }
         self.last_imu_t = Some(s.t_us);
-        if self.window_len == MAX_FRAME_IMU_SAMPLES {
-            self.window.copy_within(1.., 0);
-            self.window_len -= 1;
-        }
-        self.window[self.window_len] = s;
-        self.window_len += 1;
-        if self.own_len == OWN_IMU_CAPACITY {
-            self.own_imu.copy_within(1.., 0);
-            self.own_len -= 1;
+        self.window.push_dropping_oldest(s);
+        if self.own_imu.push_dropping_oldest(s) {
             self.overflow_ble = true;
         }
-        self.own_imu[self.own_len] = s;
-        self.own_len += 1;
     }
 
     /// The IMU FIFO overflowed: samples were lost before the next one.
@@ -609,7 +598,7 @@ impl Node {
 
     /// The newest samples whose offsets from the first fit 16 bits.
     fn frame_imu(&self) -> Option<FrameImu> {
-        let samples = &self.window[..self.window_len];
+        let samples = self.window.as_slice();
         let newest = samples.last()?.t_us;
         let first = samples.iter().position(|s| newest.wrapping_sub(s.t_us) <= u16::MAX as u32)?;
         let t0 = samples[first].t_us;
@@ -627,13 +616,13 @@ impl Node {
     fn queue_own_imu(&mut self, round: u16) {
         let max = self.max_batch_samples();
         let mut i = 0;
-        while i < self.own_len {
-            let t0 = self.own_imu[i].t_us;
+        while i < self.own_imu.len() {
+            let t0 = self.own_imu.as_slice()[i].t_us;
             let mut batch = ImuBatch::new(t0, self.accel_range, self.gyro_range);
             batch.fifo_overflow = self.overflow_ble;
             self.overflow_ble = false;
-            while i < self.own_len && batch.samples().len() < max {
-                let s = self.own_imu[i];
+            while i < self.own_imu.len() && batch.samples().len() < max {
+                let s = self.own_imu.as_slice()[i];
                 let Some(offset) = offset_10us(t0, s.t_us) else { break };
                 if batch.samples().last().is_some_and(|l| l.offset_10us >= offset) {
                     i += 1; // closer than 10 µs to the previous sample: not a new sample
@@ -646,7 +635,7 @@ impl Node {
             self.own_imu_seq = self.own_imu_seq.wrapping_add(1);
             self.outbox.add(&p, round);
         }
-        self.own_len = 0;
+        self.own_imu.clear();
     }
 
     fn max_batch_samples(&self) -> usize {

@@ -1,3 +1,4 @@
+use crate::bounded::BoundedList;
 use crate::packet::{Reader, Writer};
 use crate::{DecodeError, EncodeError};
 
@@ -147,8 +148,7 @@ pub struct ImuBatch {
     pub gyro_range: GyroRange,
     /// Set when the node's FIFO overflowed before this batch: samples were lost there.
     pub fifo_overflow: bool,
-    len: u8,
-    samples: [ImuSample; MAX_IMU_SAMPLES],
+    samples: BoundedList<ImuSample, MAX_IMU_SAMPLES>,
 }
 
 impl ImuBatch {
@@ -160,51 +160,45 @@ impl ImuBatch {
             accel_range,
             gyro_range,
             fifo_overflow: false,
-            len: 0,
-            samples: [ImuSample { offset_10us: 0, acc: [0; 3], gyr: [0; 3] }; MAX_IMU_SAMPLES],
+            samples: BoundedList::new(ImuSample { offset_10us: 0, acc: [0; 3], gyr: [0; 3] }),
         }
     }
 
     /// Appends a sample; gives it back if the batch is full.
     pub fn push(&mut self, sample: ImuSample) -> Result<(), ImuSample> {
-        if self.len as usize >= MAX_IMU_SAMPLES {
-            return Err(sample);
-        }
-        self.samples[self.len as usize] = sample;
-        self.len += 1;
-        Ok(())
+        self.samples.push(sample)
     }
 
     /// The samples, oldest first.
     #[must_use]
     pub fn samples(&self) -> &[ImuSample] {
-        &self.samples[..self.len as usize]
+        self.samples.as_slice()
     }
 
     /// True when the batch holds [`MAX_IMU_SAMPLES`].
     #[must_use]
     pub fn is_full(&self) -> bool {
-        self.len as usize >= MAX_IMU_SAMPLES
+        self.samples.is_full()
     }
 
     /// Node time of sample `i` in microseconds (wrapping u32).
     #[must_use]
     pub fn sample_time_us(&self, i: usize) -> u32 {
-        self.t0_us.wrapping_add(self.samples[i].offset_10us as u32 * 10)
+        self.t0_us.wrapping_add(self.samples()[i].offset_10us as u32 * 10)
     }
 
     pub(crate) fn payload_len(&self) -> usize {
-        BATCH_HEADER_LEN + SAMPLE_LEN * self.len as usize
+        BATCH_HEADER_LEN + SAMPLE_LEN * self.samples.len()
     }
 
     pub(crate) fn write(&self, w: &mut Writer<'_>) -> Result<(), EncodeError> {
-        if self.len == 0 || !strictly_increasing(self.samples()) {
+        if self.samples.is_empty() || !strictly_increasing(self.samples()) {
             return Err(EncodeError::Invalid);
         }
         w.u32(self.t0_us);
         w.u8(self.accel_range as u8);
         w.u8(self.gyro_range as u8);
-        w.u8(self.len);
+        w.u8(self.samples.len() as u8);
         w.u8(self.fifo_overflow as u8);
         for s in self.samples() {
             w.u16(s.offset_10us);

@@ -12,6 +12,7 @@
 #![warn(missing_docs)]
 
 pub mod ble;
+mod bounded;
 mod error;
 mod imu;
 mod packet;
@@ -24,6 +25,7 @@ pub mod raw_stream;
 #[cfg(feature = "serde")]
 pub mod view;
 
+pub use bounded::BoundedList;
 pub use error::{DecodeError, EncodeError};
 pub use imu::{AccelRange, GyroRange, ImuBatch, ImuSample, MAX_IMU_SAMPLES, STANDARD_GRAVITY_MPS2};
 pub use packet::{

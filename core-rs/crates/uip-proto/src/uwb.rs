@@ -1,3 +1,4 @@
+use crate::bounded::BoundedList;
 use crate::packet::{Reader, Writer};
 use crate::twr::DwTimestamp;
 use crate::{DecodeError, EncodeError, SensorId, SENSOR_COUNT};
@@ -49,63 +50,39 @@ pub struct UwbTimestamps {
     pub round: u16,
     /// DW1000 transmit timestamp of that frame (antenna delay applied by the node).
     pub tx: DwTimestamp,
-    len: u8,
-    entries: [RxEntry; MAX_PEERS],
+    entries: PeerList<RxEntry>,
 }
 
-const RX_ENTRY_LEN: usize = 9;
-const TS_HEADER_LEN: usize = 8;
+/// Round and TX timestamp, before the peer list.
+const TS_FIELDS_LEN: usize = 7;
 
 impl UwbTimestamps {
     /// A report with no receptions yet.
     #[must_use]
     pub const fn new(round: u16, tx: DwTimestamp) -> Self {
-        UwbTimestamps {
-            round,
-            tx,
-            len: 0,
-            entries: [RxEntry {
-                peer: SensorId::LeftWrist,
-                peer_round: 0,
-                rx: DwTimestamp::ZERO,
-                quality: LinkQuality::UNKNOWN,
-            }; MAX_PEERS],
-        }
+        UwbTimestamps { round, tx, entries: PeerList::new(RxEntry::FILLER) }
     }
 
     /// Adds a reception; gives it back when full.
     pub fn push(&mut self, entry: RxEntry) -> Result<(), RxEntry> {
-        if self.len as usize >= MAX_PEERS {
-            return Err(entry);
-        }
-        self.entries[self.len as usize] = entry;
-        self.len += 1;
-        Ok(())
+        self.entries.push(entry)
     }
 
     /// Receptions in the report.
     #[must_use]
     pub fn entries(&self) -> &[RxEntry] {
-        &self.entries[..self.len as usize]
+        self.entries.as_slice()
     }
 
     pub(crate) fn payload_len(&self) -> usize {
-        TS_HEADER_LEN + RX_ENTRY_LEN * self.len as usize
+        TS_FIELDS_LEN + peers_wire_len(&self.entries)
     }
 
     pub(crate) fn write(&self, sender: SensorId, w: &mut Writer<'_>) -> Result<(), EncodeError> {
-        if !peers_valid(sender, self.entries().iter().map(|e| e.peer)) {
-            return Err(EncodeError::Invalid);
-        }
+        check_peers(sender, self.entries()).map_err(|_| EncodeError::Invalid)?;
         w.u16(self.round);
         w.bytes(&self.tx.to_le_bytes());
-        w.u8(self.len);
-        for e in self.entries() {
-            w.u8(e.peer as u8);
-            w.u16(e.peer_round);
-            w.bytes(&e.rx.to_le_bytes());
-            w.u8(e.quality.0);
-        }
+        write_peers(&self.entries, w);
         Ok(())
     }
 
@@ -113,25 +90,7 @@ impl UwbTimestamps {
         let declared = r.remaining();
         let round = r.u16()?;
         let tx = DwTimestamp::from_le_bytes(r.array::<5>()?);
-        let count = r.u8()?;
-        if count as usize > MAX_PEERS {
-            return Err(DecodeError::BadPeer(count));
-        }
-        let expected = TS_HEADER_LEN + RX_ENTRY_LEN * count as usize;
-        if expected != declared {
-            return Err(DecodeError::PayloadLength { expected, declared });
-        }
-        let mut report = UwbTimestamps::new(round, tx);
-        for _ in 0..count {
-            let raw_peer = r.u8()?;
-            let peer = SensorId::from_u8(raw_peer).map_err(|_| DecodeError::BadPeer(raw_peer))?;
-            let peer_round = r.u16()?;
-            let rx = DwTimestamp::from_le_bytes(r.array::<5>()?);
-            let quality = LinkQuality(r.u8()?);
-            let _ = report.push(RxEntry { peer, peer_round, rx, quality });
-        }
-        check_peers(sender, report.entries().iter().map(|e| e.peer))?;
-        Ok(report)
+        Ok(UwbTimestamps { round, tx, entries: read_peers(sender, declared, r)? })
     }
 }
 
@@ -153,94 +112,153 @@ pub struct RangeEntry {
 pub struct UwbDistances {
     /// Round number the ranges belong to.
     pub round: u16,
-    len: u8,
-    entries: [RangeEntry; MAX_PEERS],
+    entries: PeerList<RangeEntry>,
 }
 
-const RANGE_ENTRY_LEN: usize = 4;
-const DIST_HEADER_LEN: usize = 3;
+/// Round, before the peer list.
+const DIST_FIELDS_LEN: usize = 2;
 
 impl UwbDistances {
     /// An empty set of ranges.
     #[must_use]
     pub const fn new(round: u16) -> Self {
-        UwbDistances {
-            round,
-            len: 0,
-            entries: [RangeEntry {
-                peer: SensorId::LeftWrist,
-                distance_mm: 0,
-                quality: LinkQuality::UNKNOWN,
-            }; MAX_PEERS],
-        }
+        UwbDistances { round, entries: PeerList::new(RangeEntry::FILLER) }
     }
 
     /// Adds a range; gives it back when full.
     pub fn push(&mut self, entry: RangeEntry) -> Result<(), RangeEntry> {
-        if self.len as usize >= MAX_PEERS {
-            return Err(entry);
-        }
-        self.entries[self.len as usize] = entry;
-        self.len += 1;
-        Ok(())
+        self.entries.push(entry)
     }
 
     /// Ranges in the report.
     #[must_use]
     pub fn entries(&self) -> &[RangeEntry] {
-        &self.entries[..self.len as usize]
+        self.entries.as_slice()
     }
 
     pub(crate) fn payload_len(&self) -> usize {
-        DIST_HEADER_LEN + RANGE_ENTRY_LEN * self.len as usize
+        DIST_FIELDS_LEN + peers_wire_len(&self.entries)
     }
 
     pub(crate) fn write(&self, sender: SensorId, w: &mut Writer<'_>) -> Result<(), EncodeError> {
-        if !peers_valid(sender, self.entries().iter().map(|e| e.peer)) {
-            return Err(EncodeError::Invalid);
-        }
+        check_peers(sender, self.entries()).map_err(|_| EncodeError::Invalid)?;
         w.u16(self.round);
-        w.u8(self.len);
-        for e in self.entries() {
-            w.u8(e.peer as u8);
-            w.u16(e.distance_mm);
-            w.u8(e.quality.0);
-        }
+        write_peers(&self.entries, w);
         Ok(())
     }
 
     pub(crate) fn read(sender: SensorId, r: &mut Reader<'_>) -> Result<Self, DecodeError> {
         let declared = r.remaining();
         let round = r.u16()?;
-        let count = r.u8()?;
-        if count as usize > MAX_PEERS {
-            return Err(DecodeError::BadPeer(count));
-        }
-        let expected = DIST_HEADER_LEN + RANGE_ENTRY_LEN * count as usize;
-        if expected != declared {
-            return Err(DecodeError::PayloadLength { expected, declared });
-        }
-        let mut report = UwbDistances::new(round);
-        for _ in 0..count {
-            let raw_peer = r.u8()?;
-            let peer = SensorId::from_u8(raw_peer).map_err(|_| DecodeError::BadPeer(raw_peer))?;
-            let distance_mm = r.u16()?;
-            let quality = LinkQuality(r.u8()?);
-            let _ = report.push(RangeEntry { peer, distance_mm, quality });
-        }
-        check_peers(sender, report.entries().iter().map(|e| e.peer))?;
-        Ok(report)
+        Ok(UwbDistances { round, entries: read_peers(sender, declared, r)? })
     }
 }
 
-fn peers_valid(sender: SensorId, peers: impl Iterator<Item = SensorId>) -> bool {
-    check_peers(sender, peers).is_ok()
+/// The per-peer entries of a report, one per peer at most.
+type PeerList<E> = BoundedList<E, MAX_PEERS>;
+
+/// One per-peer entry of a UWB report and its wire form: the peer's id byte, then
+/// `WIRE_LEN - 1` bytes of the entry's own fields.
+trait PeerEntry: Copy {
+    /// Bytes of one entry on the wire, peer id included.
+    const WIRE_LEN: usize;
+    /// Fills the unused slots of a [`PeerList`].
+    const FILLER: Self;
+    fn peer(&self) -> SensorId;
+    /// Writes the fields after the peer id.
+    fn write_fields(&self, w: &mut Writer<'_>);
+    /// Reads the fields after the peer id.
+    fn read_fields(peer: SensorId, r: &mut Reader<'_>) -> Result<Self, DecodeError>;
+}
+
+impl PeerEntry for RxEntry {
+    const WIRE_LEN: usize = 9;
+    const FILLER: Self = RxEntry {
+        peer: SensorId::LeftWrist,
+        peer_round: 0,
+        rx: DwTimestamp::ZERO,
+        quality: LinkQuality::UNKNOWN,
+    };
+
+    fn peer(&self) -> SensorId {
+        self.peer
+    }
+
+    fn write_fields(&self, w: &mut Writer<'_>) {
+        w.u16(self.peer_round);
+        w.bytes(&self.rx.to_le_bytes());
+        w.u8(self.quality.0);
+    }
+
+    fn read_fields(peer: SensorId, r: &mut Reader<'_>) -> Result<Self, DecodeError> {
+        let peer_round = r.u16()?;
+        let rx = DwTimestamp::from_le_bytes(r.array::<5>()?);
+        let quality = LinkQuality(r.u8()?);
+        Ok(RxEntry { peer, peer_round, rx, quality })
+    }
+}
+
+impl PeerEntry for RangeEntry {
+    const WIRE_LEN: usize = 4;
+    const FILLER: Self = RangeEntry { peer: SensorId::LeftWrist, distance_mm: 0, quality: LinkQuality::UNKNOWN };
+
+    fn peer(&self) -> SensorId {
+        self.peer
+    }
+
+    fn write_fields(&self, w: &mut Writer<'_>) {
+        w.u16(self.distance_mm);
+        w.u8(self.quality.0);
+    }
+
+    fn read_fields(peer: SensorId, r: &mut Reader<'_>) -> Result<Self, DecodeError> {
+        let distance_mm = r.u16()?;
+        let quality = LinkQuality(r.u8()?);
+        Ok(RangeEntry { peer, distance_mm, quality })
+    }
+}
+
+/// Bytes of the count and the entries.
+fn peers_wire_len<E: PeerEntry>(list: &PeerList<E>) -> usize {
+    1 + E::WIRE_LEN * list.len()
+}
+
+/// The count byte, then each entry.
+fn write_peers<E: PeerEntry>(list: &PeerList<E>, w: &mut Writer<'_>) {
+    w.u8(list.len() as u8);
+    for e in list.as_slice() {
+        w.u8(e.peer() as u8);
+        e.write_fields(w);
+    }
+}
+
+/// Reads the count byte and the entries that end a report whose payload is
+/// `declared` bytes long (the report's own fields already read from `r`).
+fn read_peers<E: PeerEntry>(sender: SensorId, declared: usize, r: &mut Reader<'_>) -> Result<PeerList<E>, DecodeError> {
+    let fields_len = declared - r.remaining();
+    let count = r.u8()?;
+    if count as usize > MAX_PEERS {
+        return Err(DecodeError::BadPeer(count));
+    }
+    let expected = fields_len + 1 + E::WIRE_LEN * count as usize;
+    if expected != declared {
+        return Err(DecodeError::PayloadLength { expected, declared });
+    }
+    let mut list = PeerList::new(E::FILLER);
+    for _ in 0..count {
+        let raw_peer = r.u8()?;
+        let peer = SensorId::from_u8(raw_peer).map_err(|_| DecodeError::BadPeer(raw_peer))?;
+        // Cannot overflow: count <= MAX_PEERS was checked above.
+        let _ = list.push(E::read_fields(peer, r)?);
+    }
+    check_peers(sender, list.as_slice())?;
+    Ok(list)
 }
 
 /// Every peer differs from the sender and appears once.
-fn check_peers(sender: SensorId, peers: impl Iterator<Item = SensorId>) -> Result<(), DecodeError> {
+fn check_peers<E: PeerEntry>(sender: SensorId, entries: &[E]) -> Result<(), DecodeError> {
     let mut seen = 0u8;
-    for p in peers {
+    for p in entries.iter().map(PeerEntry::peer) {
         let bit = 1u8 << (p as u8);
         if p == sender || seen & bit != 0 {
             return Err(DecodeError::BadPeer(p as u8));
