@@ -186,22 +186,18 @@ impl fmt::Display for StillPeriodError {
                 f,
                 "still period lasts {duration_s:.2} s, at least {min_duration_s:.2} s needed"
             ),
-            Self::GyroMoving { spread_rad_s, max_rad_s } => write!(
-                f,
-                "not still: gyro spread {:.2} deg/s exceeds {:.2} deg/s",
-                spread_rad_s / DEG,
-                max_rad_s / DEG
-            ),
+            Self::GyroMoving { spread_rad_s, max_rad_s } => {
+                let (spread, max) = (DegPerS(*spread_rad_s), DegPerS(*max_rad_s));
+                write!(f, "not still: gyro spread {spread} exceeds {max}")
+            }
             Self::AccelMoving { spread_mps2, max_mps2 } => write!(
                 f,
                 "not still: accelerometer spread {spread_mps2:.3} m/s^2 exceeds {max_mps2:.3} m/s^2"
             ),
-            Self::SteadyRotation { mean_rate_rad_s, max_rad_s } => write!(
-                f,
-                "not still: steady rotation of {:.2} deg/s exceeds the {:.2} deg/s accepted as bias",
-                mean_rate_rad_s / DEG,
-                max_rad_s / DEG
-            ),
+            Self::SteadyRotation { mean_rate_rad_s, max_rad_s } => {
+                let (rate, max) = (DegPerS(*mean_rate_rad_s), DegPerS(*max_rad_s));
+                write!(f, "not still: steady rotation of {rate} exceeds the {max} accepted as bias")
+            }
             Self::GravityImplausible { magnitude_mps2, max_error_mps2 } => write!(
                 f,
                 "mean specific force {magnitude_mps2:.3} m/s^2 is more than {max_error_mps2} m/s^2 \
@@ -212,6 +208,15 @@ impl fmt::Display for StillPeriodError {
 }
 
 impl std::error::Error for StillPeriodError {}
+
+/// An angular rate held in rad/s, shown in deg/s (the unit people read rates in).
+struct DegPerS(f64);
+
+impl fmt::Display for DegPerS {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{:.2} deg/s", self.0 / DEG)
+    }
+}
 
 /// Mean vector and RMS distance from it.
 fn mean_and_spread(samples: &[DVec3]) -> (DVec3, f64) {
@@ -380,6 +385,17 @@ mod tests {
             rng.sample(normal),
         )
         .normalize()
+    }
+
+    #[test]
+    fn rate_errors_read_in_deg_per_s() {
+        let gyro = StillPeriodError::GyroMoving { spread_rad_s: 3.0 * DEG, max_rad_s: 2.0 * DEG };
+        assert_eq!(gyro.to_string(), "not still: gyro spread 3.00 deg/s exceeds 2.00 deg/s");
+        let steady = StillPeriodError::SteadyRotation { mean_rate_rad_s: 12.5 * DEG, max_rad_s: 10.0 * DEG };
+        assert_eq!(
+            steady.to_string(),
+            "not still: steady rotation of 12.50 deg/s exceeds the 10.00 deg/s accepted as bias"
+        );
     }
 
     #[test]
