@@ -19,7 +19,8 @@
 //!
 //! Updates, each a scalar EKF step behind a Mahalanobis gate:
 //! - range `d = ‖x‖`, `H = [xᵀ/‖x‖, 0, 0]`, variance per pair and link condition
-//!   ([`LinkCondition`], paper Eq. 11 σ 0.051 / 0.083 m) or caller-supplied;
+//!   (paper Eq. 11 σ [`LOS_RANGE_STD_M`] / [`NLOS_RANGE_STD_M`], the pipeline's
+//!   defaults) or caller-supplied;
 //! - optionally the range rate `ḋ = x·v/‖x‖`,
 //!   `H = [(v − (x̂·v) x̂)ᵀ/‖x‖, x̂ᵀ, 0]`.
 //!
@@ -83,27 +84,6 @@ pub const LOS_RANGE_STD_M: f64 = 0.051;
 pub const NLOS_RANGE_STD_M: f64 = 0.083;
 /// Longest gap between two ranges whose difference still makes a range rate, s.
 pub const MAX_RATE_BASELINE_S: f64 = 0.2;
-
-/// Whether the body blocks the path between the two nodes (from the link quality the
-/// nodes report, or from a body model).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum LinkCondition {
-    /// Clear line of sight.
-    LineOfSight,
-    /// Occluded by the body.
-    Occluded,
-}
-
-impl LinkCondition {
-    /// Range variance of this condition, m² (paper Eq. 11).
-    #[must_use]
-    pub fn range_variance_m2(self) -> f64 {
-        match self {
-            LinkCondition::LineOfSight => LOS_RANGE_STD_M * LOS_RANGE_STD_M,
-            LinkCondition::Occluded => NLOS_RANGE_STD_M * NLOS_RANGE_STD_M,
-        }
-    }
-}
 
 /// Input noise of one node (a block of Σu).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -550,7 +530,7 @@ impl PairEkf {
     }
 
     /// Fuses a range of the pair, m, with its variance, m² (calibrated and gated
-    /// before; see [`LinkCondition::range_variance_m2`]). With
+    /// before; see [`LOS_RANGE_STD_M`]). With
     /// [`PairEkfConfig::range_rate_from_differences`] a fused range is followed by a
     /// range-rate update from the previous fused range; its outcome is not reported.
     pub fn update_range(&mut self, distance_m: f64, variance_m2: f64) -> Result<UpdateOutcome, EkfError> {
@@ -656,35 +636,41 @@ impl PairEkf {
         self.p.quadratic_form(&h)
     }
 
-    /// Filtered range rate `x·v/‖x‖`, m/s.
+    /// Filtered range rate `x·v/‖x‖`, m/s (tests only).
+    #[cfg(test)]
     #[must_use]
-    pub fn range_rate_mps(&self) -> f64 {
+    pub(crate) fn range_rate_mps(&self) -> f64 {
         self.direction().dot(self.v)
     }
 
     /// Time since the last fused range (or since initialisation, which counts as a fix
-    /// from the T-pose), s. Consumers can distrust the distance as it grows.
+    /// from the T-pose), s (tests only).
+    #[cfg(test)]
     #[must_use]
-    pub fn time_since_range_s(&self) -> f64 {
+    pub(crate) fn time_since_range_s(&self) -> f64 {
         self.since_range_s
     }
 
-    /// Relative position estimate x_ij, world frame, m.
+    /// Relative position estimate x_ij, world frame, m (for tests: the pipeline reads
+    /// only the distance).
+    #[cfg(any(test, feature = "test-support"))]
     #[must_use]
     pub fn relative_position_m(&self) -> DVec3 {
         self.x
     }
 
-    /// Relative velocity estimate v_ij, world frame, m/s.
+    /// Relative velocity estimate v_ij, world frame, m/s (tests only).
+    #[cfg(test)]
     #[must_use]
-    pub fn relative_velocity_mps(&self) -> DVec3 {
+    pub(crate) fn relative_velocity_mps(&self) -> DVec3 {
         self.v
     }
 
     /// Estimated bias of the relative acceleration input `a_j − a_i`, world frame, m/s²
-    /// (zero when [`PairEkfConfig::acceleration_bias`] is `None`).
+    /// (zero when [`PairEkfConfig::acceleration_bias`] is `None`; tests only).
+    #[cfg(test)]
     #[must_use]
-    pub fn acceleration_bias_mps2(&self) -> DVec3 {
+    pub(crate) fn acceleration_bias_mps2(&self) -> DVec3 {
         self.b
     }
 
@@ -694,9 +680,10 @@ impl PairEkf {
         self.q_ij
     }
 
-    /// Covariance of `[x_ij, v_ij, b_ij]` (see [`Covariance`]).
+    /// Covariance of `[x_ij, v_ij, b_ij]` (see [`Covariance`]; tests only).
+    #[cfg(test)]
     #[must_use]
-    pub fn covariance(&self) -> &Covariance {
+    pub(crate) fn covariance(&self) -> &Covariance {
         &self.p
     }
 

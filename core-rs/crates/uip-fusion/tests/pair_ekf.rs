@@ -18,7 +18,7 @@ use glam::{DQuat, DVec3};
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, Normal};
-use uip_fusion::pair_ekf::{LinkCondition, PairEkf, PairEkfConfig, UpdateOutcome};
+use uip_fusion::pair_ekf::{PairEkf, PairEkfConfig, UpdateOutcome, LOS_RANGE_STD_M, NLOS_RANGE_STD_M};
 use uip_proto::STANDARD_GRAVITY_MPS2;
 use uip_fusion::uwb::PlausibleRanges;
 use uip_proto::{Pair, SensorId};
@@ -295,8 +295,8 @@ fn run_scaled(config: PairEkfConfig, seed: u64, imu_error_scale: f64) -> Metrics
         imu.orientation_error.amplitude *= imu_error_scale;
         imu.white = Normal::new(0.0, ACC_WHITE_STD_MPS2 * imu_error_scale).unwrap();
     }
-    let los = Normal::new(0.0, LinkCondition::LineOfSight.range_variance_m2().sqrt()).unwrap();
-    let nlos = Normal::new(0.0, LinkCondition::Occluded.range_variance_m2().sqrt()).unwrap();
+    let los = Normal::new(0.0, LOS_RANGE_STD_M).unwrap();
+    let nlos = Normal::new(0.0, NLOS_RANGE_STD_M).unwrap();
     let pair = Pair::new(SensorId::LeftWrist, SensorId::Pelvis).unwrap();
     let gate = PlausibleRanges::default();
 
@@ -333,9 +333,9 @@ fn run_scaled(config: PairEkfConfig, seed: u64, imu_error_scale: f64) -> Metrics
         if k % UWB_EVERY == 0 {
             let raw = truth + if is_occluded { nlos.sample(&mut rng) + bias_m } else { los.sample(&mut rng) };
             let believed_occluded = if rng.random_bool(0.1) { !is_occluded } else { is_occluded };
-            let condition = if believed_occluded { LinkCondition::Occluded } else { LinkCondition::LineOfSight };
+            let sigma = if believed_occluded { NLOS_RANGE_STD_M } else { LOS_RANGE_STD_M };
             if gate.check(pair, raw).is_ok() {
-                match ekf.update_range(raw, condition.range_variance_m2()).unwrap() {
+                match ekf.update_range(raw, sigma * sigma).unwrap() {
                     UpdateOutcome::Rejected { .. } => m.rejected += 1,
                     UpdateOutcome::Reacquired { .. } => m.reacquired += 1,
                     _ => {}

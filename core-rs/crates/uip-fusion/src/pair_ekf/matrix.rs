@@ -19,9 +19,10 @@ impl<const N: usize> Mat<N> {
     /// All zeros.
     pub const ZERO: Mat<N> = Mat([[0.0; N]; N]);
 
-    /// The identity.
+    /// The identity (tests only).
+    #[cfg(test)]
     #[must_use]
-    pub fn identity() -> Self {
+    pub(crate) fn identity() -> Self {
         Self::from_diagonal([1.0; N])
     }
 
@@ -50,9 +51,10 @@ impl<const N: usize> Mat<N> {
         self.0[row][col]
     }
 
-    /// `self · other`.
+    /// `self · other` (tests only: the dense reference for the structured products).
+    #[cfg(test)]
     #[must_use]
-    pub fn mul(&self, other: &Self) -> Self {
+    pub(crate) fn mul(&self, other: &Self) -> Self {
         let mut m = Self::ZERO;
         for i in 0..N {
             for j in 0..N {
@@ -125,9 +127,10 @@ impl<const N: usize> Mat<N> {
         }
     }
 
-    /// Averages with the transpose, removing rounding asymmetry.
+    /// Averages with the transpose, removing rounding asymmetry (tests only).
+    #[cfg(test)]
     #[must_use]
-    pub fn symmetrized(&self) -> Self {
+    pub(crate) fn symmetrized(&self) -> Self {
         let mut m = *self;
         for i in 0..N {
             for j in i + 1..N {
@@ -139,9 +142,9 @@ impl<const N: usize> Mat<N> {
         m
     }
 
-    /// The symmetrized matrix when it can be a covariance (finite, non-negative
-    /// diagonal), else `None`: [`Mat::symmetrized`] and [`Mat::looks_like_covariance`]
-    /// in one pass, for the filter's per-step check (symmetry then holds by construction).
+    /// The matrix averaged with its transpose when it can be a covariance (finite,
+    /// non-negative diagonal), else `None`: the filter's per-step check in one pass
+    /// (symmetry then holds by construction).
     #[must_use]
     pub fn symmetrized_covariance(&self) -> Option<Self> {
         let mut m = *self;
@@ -192,9 +195,10 @@ impl<const N: usize> Mat<N> {
     }
 
     /// True when finite and symmetric with a non-negative diagonal (necessary for a
-    /// covariance; cheap enough to check after every step).
+    /// covariance; tests only, the filter uses [`Mat::symmetrized_covariance`]).
+    #[cfg(test)]
     #[must_use]
-    pub fn looks_like_covariance(&self) -> bool {
+    pub(crate) fn looks_like_covariance(&self) -> bool {
         let symmetric = |i: usize, j: usize| {
             (self.0[i][j] - self.0[j][i]).abs() <= 1e-9 * (1.0 + self.0[i][i].abs() + self.0[j][j].abs())
         };

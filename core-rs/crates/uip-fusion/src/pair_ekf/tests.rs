@@ -59,7 +59,7 @@ fn covariance_follows_the_discrete_model() {
 fn ranges_pull_the_distance_and_shrink_its_variance() {
     let mut f = filter_at(DVec3::new(0.5, 0.0, 0.0));
     let before = f.distance_variance_m2();
-    let outcome = f.update_range(0.6, LinkCondition::LineOfSight.range_variance_m2()).unwrap();
+    let outcome = f.update_range(0.6, LOS_RANGE_STD_M.powi(2)).unwrap();
     assert!(matches!(outcome, UpdateOutcome::Accepted { .. }));
     // Prior σ 0.1 m, measurement σ 0.051 m: the estimate moves ≈ 80 % of the way.
     let w = 0.01 / (0.01 + 0.051f64.powi(2));
@@ -71,7 +71,7 @@ fn ranges_pull_the_distance_and_shrink_its_variance() {
 #[test]
 fn gross_outlier_is_rejected_by_the_gate() {
     let mut f = filter_at(DVec3::new(0.0, 0.6, 0.0));
-    let var = LinkCondition::LineOfSight.range_variance_m2();
+    let var = LOS_RANGE_STD_M.powi(2);
     for _ in 0..25 {
         f.predict(0.04, DVec3::ZERO, DVec3::ZERO).unwrap();
         assert!(f.update_range(0.6, var).unwrap().is_fused());
@@ -90,7 +90,7 @@ fn persistent_step_is_reacquired_after_the_rejection_limit() {
     // The rejection counter alone (the disagreement test would step in earlier).
     let config = PairEkfConfig { disagreement: None, ..PairEkfConfig::default() };
     let mut f = PairEkf::new(DVec3::new(0.0, 0.6, 0.0), config).unwrap();
-    let var = LinkCondition::LineOfSight.range_variance_m2();
+    let var = LOS_RANGE_STD_M.powi(2);
     for _ in 0..25 {
         f.predict(0.04, DVec3::ZERO, DVec3::ZERO).unwrap();
         f.update_range(0.6, var).unwrap();
@@ -211,7 +211,7 @@ fn constant_input_bias_is_learnt_from_ranges() {
     for k in 1..=1000 {
         f.predict(DT, DVec3::ZERO, leak).unwrap();
         if k % 4 == 0 {
-            f.update_range(0.5, LinkCondition::LineOfSight.range_variance_m2()).unwrap();
+            f.update_range(0.5, LOS_RANGE_STD_M.powi(2)).unwrap();
         }
     }
     assert!((f.acceleration_bias_mps2().x - 0.3).abs() < 0.03, "{:?}", f.acceleration_bias_mps2());
@@ -254,7 +254,7 @@ fn velocity_prior_pulls_unobserved_velocity_towards_zero() {
 
 #[test]
 fn persistent_disagreement_is_reacquired_by_the_cusum_test() {
-    let var = LinkCondition::LineOfSight.range_variance_m2();
+    let var = LOS_RANGE_STD_M.powi(2);
     let settled = || {
         let mut f = filter_at(DVec3::new(0.0, 0.6, 0.0));
         for _ in 0..25 {

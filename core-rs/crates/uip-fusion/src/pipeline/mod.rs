@@ -34,7 +34,7 @@ use glam::{DQuat, DVec3};
 use uip_body::Pose;
 use uip_proto::{Body, DecodeError, Packet, PacketIter, SensorId, PAIR_COUNT, SENSOR_COUNT};
 
-use crate::pair_ekf::PairEkfConfig;
+use crate::pair_ekf::{PairEkfConfig, LOS_RANGE_STD_M, NLOS_RANGE_STD_M};
 use crate::uwb::gating::PlausibleRanges;
 use crate::uwb::range_calibration::RangeCalibration;
 use crate::uwb::ranging::BroadcastRanging;
@@ -80,8 +80,8 @@ impl Default for PipelineConfig {
             node_timeout_s: 0.5,
             range_calibration: RangeCalibration::IDENTITY,
             ekf: PairEkfConfig::default(),
-            range_sigma_los_m: 0.051,
-            range_sigma_nlos_m: 0.083,
+            range_sigma_los_m: LOS_RANGE_STD_M,
+            range_sigma_nlos_m: NLOS_RANGE_STD_M,
             nlos_quality_threshold: 128,
         }
     }
@@ -233,6 +233,8 @@ impl Pipeline {
     /// Offset from a node's clock to host time in force, s (`host = node + offset`): the
     /// windowed minimum of `arrival − node time`, so it includes the link's minimum
     /// latency (see [`crate::timing::ClockMap`]). `None` before the node's first batch.
+    /// For tests, which align the simulator's truth with the frames.
+    #[cfg(any(test, feature = "test-support"))]
     #[must_use]
     pub fn clock_offset_s(&self, id: SensorId) -> Option<f64> {
         self.nodes[id.index()].clock.to_host(0.0)

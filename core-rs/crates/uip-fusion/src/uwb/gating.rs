@@ -13,8 +13,6 @@ mod anthropometry;
 
 use uip_proto::{Pair, PAIR_COUNT};
 
-use super::ranging::RawRange;
-
 /// Relative widening of upper bounds: individual segment ratios differ from the
 /// Drillis–Contini averages by several percent (and shoulders shrug).
 pub const PROPORTION_MARGIN: f64 = 0.10;
@@ -128,11 +126,6 @@ impl PlausibleRanges {
             return Err(GateReject::TooLong { distance_m, max_m });
         }
         Ok(())
-    }
-
-    /// Checks `range.distance_m`; see [`PlausibleRanges::check`] (calibrate first).
-    pub fn gate(&self, range: &RawRange) -> Result<(), GateReject> {
-        self.check(range.pair, range.distance_m)
     }
 }
 

@@ -122,8 +122,6 @@ fn gross_and_negative_ranges_are_rejected() {
         assert!(matches!(gate.check(pair, -0.05), Err(GateReject::TooShort { .. })), "{pair:?}");
         assert_eq!(gate.check(pair, f64::NAN), Err(GateReject::NotFinite));
         assert_eq!(gate.check(pair, f64::INFINITY), Err(GateReject::NotFinite));
-        let range = RawRange { pair, distance_m: 5.0, quality: uip_proto::LinkQuality::UNKNOWN, round: 0 };
-        assert!(gate.gate(&range).is_err());
     }
 }
 
