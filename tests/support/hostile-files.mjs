@@ -47,6 +47,16 @@ function entryOf(e) {
   };
 }
 
+/** Method, CRC, sizes and name length of entry `e`: the run of fields that a local
+ * header (from byte 8) and a central directory record (from byte 10) share. */
+function writeEntryFields(header, at, e, nameLength) {
+  header.writeUInt16LE(e.method, at);
+  header.writeUInt32LE(e.crc >>> 0, at + 6);
+  header.writeUInt32LE(e.body.length, at + 10);
+  header.writeUInt32LE(e.size >>> 0, at + 14);
+  header.writeUInt16LE(nameLength, at + 18);
+}
+
 /** A zip of `entries` ({name, data} or {name, deflated, size, crc}), as a recording
  * writer would make it, except for whatever the entries lie about. */
 export function zip(entries) {
@@ -59,21 +69,13 @@ export function zip(entries) {
     const local = Buffer.alloc(30);
     local.writeUInt32LE(0x04034b50, 0);
     local.writeUInt16LE(20, 4);
-    local.writeUInt16LE(e.method, 8);
-    local.writeUInt32LE(e.crc >>> 0, 14);
-    local.writeUInt32LE(e.body.length, 18);
-    local.writeUInt32LE(e.size >>> 0, 22);
-    local.writeUInt16LE(name.length, 26);
+    writeEntryFields(local, 8, e, name.length);
     parts.push(local, name, e.body);
     const dir = Buffer.alloc(46);
     dir.writeUInt32LE(0x02014b50, 0);
     dir.writeUInt16LE(20, 4);
     dir.writeUInt16LE(20, 6);
-    dir.writeUInt16LE(e.method, 10);
-    dir.writeUInt32LE(e.crc >>> 0, 16);
-    dir.writeUInt32LE(e.body.length, 20);
-    dir.writeUInt32LE(e.size >>> 0, 24);
-    dir.writeUInt16LE(name.length, 28);
+    writeEntryFields(dir, 10, e, name.length);
     dir.writeUInt32LE(offset, 42);
     central.push(dir, name);
     offset += 30 + name.length + e.body.length;
