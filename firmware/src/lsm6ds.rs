@@ -15,18 +15,25 @@ use embassy_time::{Duration, Timer};
 use uip_node::ImuReading;
 use uip_proto::{AccelRange, GyroRange};
 
-const WHO_AM_I: u8 = 0x0F;
-const FIFO_CTRL1: u8 = 0x07;
-const FIFO_CTRL3: u8 = 0x09;
-const FIFO_CTRL4: u8 = 0x0A;
-const INT1_CTRL: u8 = 0x0D;
-const CTRL1_XL: u8 = 0x10;
-const CTRL2_G: u8 = 0x11;
-const CTRL3_C: u8 = 0x12;
-const CTRL10_C: u8 = 0x19;
-const TIMESTAMP2: u8 = 0x42;
-const FIFO_STATUS1: u8 = 0x3A;
-const FIFO_DATA_OUT_TAG: u8 = 0x78;
+/// The registers the driver touches (their datasheet names); the discriminant is the
+/// address, so only these can be read or written.
+#[allow(non_camel_case_types, clippy::upper_case_acronyms)]
+#[derive(Clone, Copy)]
+#[repr(u8)]
+enum Reg {
+    FIFO_CTRL1 = 0x07,
+    FIFO_CTRL3 = 0x09,
+    FIFO_CTRL4 = 0x0A,
+    INT1_CTRL = 0x0D,
+    WHO_AM_I = 0x0F,
+    CTRL1_XL = 0x10,
+    CTRL2_G = 0x11,
+    CTRL3_C = 0x12,
+    CTRL10_C = 0x19,
+    FIFO_STATUS1 = 0x3A,
+    TIMESTAMP2 = 0x42,
+    FIFO_DATA_OUT_TAG = 0x78,
+}
 
 const ODR_104HZ: u8 = 0b0100 << 4;
 const CTRL3_BDU: u8 = 1 << 6;
@@ -122,18 +129,18 @@ impl<'d> Lsm6ds<'d> {
     /// Checks the chip, resets it and starts 104 Hz sampling into the FIFO with
     /// timestamps; INT1 goes high at the watermark or on overflow.
     pub async fn init(&mut self, config: &Config) -> Result<Chip, Error> {
-        let who = self.read_reg(WHO_AM_I).await?;
+        let who = self.read_reg(Reg::WHO_AM_I).await?;
         let chip = match who {
             0x6C => Chip::Lsm6dso,
             0x6B => Chip::Lsm6dsr,
             0x6A | 0x69 => return Err(Error::UnsupportedChip(who)),
             other => return Err(Error::WrongChip(other)),
         };
-        self.write_reg(CTRL3_C, CTRL3_SW_RESET).await?;
+        self.write_reg(Reg::CTRL3_C, CTRL3_SW_RESET).await?;
         let mut reset_done = false;
         for _ in 0..10 {
             Timer::after(Duration::from_millis(1)).await;
-            if self.read_reg(CTRL3_C).await? & CTRL3_SW_RESET == 0 {
+            if self.read_reg(Reg::CTRL3_C).await? & CTRL3_SW_RESET == 0 {
                 reset_done = true;
                 break;
             }
@@ -141,18 +148,18 @@ impl<'d> Lsm6ds<'d> {
         if !reset_done {
             return Err(Error::ResetTimeout);
         }
-        self.write_reg(CTRL3_C, CTRL3_BDU | CTRL3_IF_INC).await?;
-        self.write_reg(CTRL1_XL, ODR_104HZ | accel_fs_bits(config.accel)).await?;
-        self.write_reg(CTRL2_G, ODR_104HZ | gyro_fs_bits(config.gyro)).await?;
-        self.write_reg(CTRL10_C, CTRL10_TIMESTAMP_EN).await?;
+        self.write_reg(Reg::CTRL3_C, CTRL3_BDU | CTRL3_IF_INC).await?;
+        self.write_reg(Reg::CTRL1_XL, ODR_104HZ | accel_fs_bits(config.accel)).await?;
+        self.write_reg(Reg::CTRL2_G, ODR_104HZ | gyro_fs_bits(config.gyro)).await?;
+        self.write_reg(Reg::CTRL10_C, CTRL10_TIMESTAMP_EN).await?;
         // Writing 0xAA to TIMESTAMP2 resets the timestamp counter.
-        self.write_reg(TIMESTAMP2, 0xAA).await?;
+        self.write_reg(Reg::TIMESTAMP2, 0xAA).await?;
         // Watermark in FIFO words: accel + gyro + timestamp per sample.
         let wtm = config.watermark_samples as u16 * 3;
-        self.write_regs(FIFO_CTRL1, &[wtm as u8, (wtm >> 8) as u8 & 1]).await?;
-        self.write_reg(FIFO_CTRL3, (0b0100 << 4) | 0b0100).await?; // BDR gyro, accel 104 Hz
-        self.write_reg(FIFO_CTRL4, FIFO_TS_EVERY_BATCH_CONTINUOUS).await?;
-        self.write_reg(INT1_CTRL, INT1_FIFO_TH | INT1_FIFO_OVR).await?;
+        self.write_regs(Reg::FIFO_CTRL1, &[wtm as u8, (wtm >> 8) as u8 & 1]).await?;
+        self.write_reg(Reg::FIFO_CTRL3, (0b0100 << 4) | 0b0100).await?; // BDR gyro, accel 104 Hz
+        self.write_reg(Reg::FIFO_CTRL4, FIFO_TS_EVERY_BATCH_CONTINUOUS).await?;
+        self.write_reg(Reg::INT1_CTRL, INT1_FIFO_TH | INT1_FIFO_OVR).await?;
         self.timestamp = None;
         self.acc = None;
         self.gyr = None;
@@ -163,7 +170,7 @@ impl<'d> Lsm6ds<'d> {
     /// pairing accelerometer and gyroscope words under their batch timestamp.
     pub async fn read_fifo(&mut self, out: &mut [ImuReading]) -> Result<FifoRead, Error> {
         let mut status = [0u8; 2];
-        self.read_regs(FIFO_STATUS1, &mut status).await?;
+        self.read_regs(Reg::FIFO_STATUS1, &mut status).await?;
         let words = (((status[1] & 0b11) as usize) << 8) | status[0] as usize;
         let overflow = status[1] & STATUS2_OVR != 0;
         let mut n = 0;
@@ -172,7 +179,7 @@ impl<'d> Lsm6ds<'d> {
                 break; // the rest waits for the next call
             }
             let mut word = [0u8; 7];
-            self.read_regs(FIFO_DATA_OUT_TAG, &mut word).await?;
+            self.read_regs(Reg::FIFO_DATA_OUT_TAG, &mut word).await?;
             let tag = word[0] >> 3;
             let xyz = [
                 i16::from_le_bytes([word[1], word[2]]),
@@ -200,17 +207,17 @@ impl<'d> Lsm6ds<'d> {
         Ok(FifoRead { samples: n, overflow })
     }
 
-    async fn read_reg(&mut self, reg: u8) -> Result<u8, Error> {
+    async fn read_reg(&mut self, reg: Reg) -> Result<u8, Error> {
         let mut b = [0u8; 1];
         self.read_regs(reg, &mut b).await?;
         Ok(b[0])
     }
 
-    async fn read_regs(&mut self, reg: u8, out: &mut [u8]) -> Result<(), Error> {
+    async fn read_regs(&mut self, reg: Reg, out: &mut [u8]) -> Result<(), Error> {
         let mut tx = [0u8; 8];
         let mut rx = [0u8; 8];
         let n = out.len().min(7);
-        tx[0] = reg | 0x80;
+        tx[0] = reg as u8 | 0x80;
         self.cs.set_low();
         let r = self.spi.transfer(&mut rx[..n + 1], &tx[..n + 1]).await;
         self.cs.set_high();
@@ -219,14 +226,14 @@ impl<'d> Lsm6ds<'d> {
         Ok(())
     }
 
-    async fn write_reg(&mut self, reg: u8, value: u8) -> Result<(), Error> {
+    async fn write_reg(&mut self, reg: Reg, value: u8) -> Result<(), Error> {
         self.write_regs(reg, &[value]).await
     }
 
-    async fn write_regs(&mut self, reg: u8, values: &[u8]) -> Result<(), Error> {
+    async fn write_regs(&mut self, reg: Reg, values: &[u8]) -> Result<(), Error> {
         let mut tx = [0u8; 8];
         let n = values.len().min(7);
-        tx[0] = reg & 0x7F;
+        tx[0] = reg as u8 & 0x7F;
         tx[1..n + 1].copy_from_slice(&values[..n]);
         self.cs.set_low();
         let r = self.spi.write(&tx[..n + 1]).await;
