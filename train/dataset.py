@@ -60,6 +60,8 @@ from pathlib import Path
 
 import numpy as np
 
+from train.rotations import quat_wxyz_to_rotmat
+
 REPO = Path(__file__).resolve().parents[1]
 FORMAT = 1
 SENSORS = ["left_wrist", "right_wrist", "left_knee", "right_knee", "head", "pelvis"]
@@ -389,16 +391,6 @@ def fuse(notifications, sim, height_m):
     return pipeline.take_frames()
 
 
-def quat_to_matrix(q):
-    """(..., 4) w x y z -> (..., 3, 3)."""
-    w, x, y, z = np.moveaxis(q, -1, 0)
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
-
-
 def targets(motion, sim, frames, height_m, cfg: BuildConfig):
     """Aligns pipeline frames with ground truth and computes every target of the shard."""
     import uip_core
@@ -416,7 +408,7 @@ def targets(motion, sim, frames, height_m, cfg: BuildConfig):
     idx, c = idx[keep], clip_frame[keep]
     fk = uip_core.forward_kinematics(motion, height_m)
     joint_pos = fk["joint_pos_world"][c]                      # (T, 24, 3)
-    pelvis_rot = quat_to_matrix(fk["joint_rot_world_wxyz"][c, 0])  # (T, 3, 3)
+    pelvis_rot = quat_wxyz_to_rotmat(fk["joint_rot_world_wxyz"][c, 0])  # (T, 3, 3)
     mounts = sim["sensor_pos_world"][idx]                     # (T, 6, 3), as worn
     leaf = mounts[:, :5] - mounts[:, 5:6]
     leaf_pos_root = np.einsum("tji,tkj->tki", pelvis_rot, leaf)  # R^T (p_i - p_root)

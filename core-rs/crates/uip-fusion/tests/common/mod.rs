@@ -223,19 +223,28 @@ impl PairErrors {
 /// time minus the pair's mean latency; occluded: fraction ≥ 0.2, paper Eq. 11).
 pub fn pair_errors(run: &Run, skip_s: f64) -> [PairErrors; PAIR_COUNT] {
     let mut out: [PairErrors; PAIR_COUNT] = Default::default();
-    for f in run.clip_frames(skip_s) {
-        for pair in Pair::all() {
+    for (k, filtered, raw, occluded) in distance_errors(run, skip_s, 0.0) {
+        out[k].samples.push((filtered, raw, occluded >= 0.2));
+    }
+    out
+}
+
+/// `(pair index, filtered error, raw error, occluded fraction)` of every finite pair
+/// distance over the clip frames, against the truth at the frame time minus the pair's
+/// mean latency and `lag_s`.
+fn distance_errors(run: &Run, skip_s: f64, lag_s: f64) -> impl Iterator<Item = (usize, f64, f64, f64)> + '_ {
+    run.clip_frames(skip_s).flat_map(move |f| {
+        Pair::all().filter_map(move |pair| {
             let k = pair.index();
             let (d, r) = (f.distance_m[k], f.raw_distance_m[k]);
             if !(d.is_finite() && r.is_finite()) {
-                continue;
+                return None;
             }
             let lat = 0.5 * (run.latency_s[pair.a().index()] + run.latency_s[pair.b().index()]);
-            let Some((truth, c)) = run.pair_truth(pair, f.time_s - lat) else { continue };
-            out[k].samples.push((d - truth, r - truth, c >= 0.2));
-        }
-    }
-    out
+            let (truth, occluded) = run.pair_truth(pair, f.time_s - lat - lag_s)?;
+            Some((k, d - truth, r - truth, occluded))
+        })
+    })
 }
 
 /// All pairs' samples together.
@@ -323,20 +332,8 @@ pub fn error_profile(run: &Run, skip_s: f64) {
 /// than the pair latency (to find the effective delay of each).
 pub fn lag_scan(run: &Run, skip_s: f64) {
     for lag_ms in [-20.0, 0.0, 20.0, 40.0, 60.0, 80.0, 100.0] {
-        let (mut fe, mut re) = (Vec::new(), Vec::new());
-        for f in run.clip_frames(skip_s) {
-            for pair in Pair::all() {
-                let k = pair.index();
-                let (d, r) = (f.distance_m[k], f.raw_distance_m[k]);
-                if !(d.is_finite() && r.is_finite()) {
-                    continue;
-                }
-                let lat = 0.5 * (run.latency_s[pair.a().index()] + run.latency_s[pair.b().index()]);
-                let Some((truth, _)) = run.pair_truth(pair, f.time_s - lat - lag_ms * 1e-3) else { continue };
-                fe.push(d - truth);
-                re.push(r - truth);
-            }
-        }
+        let (fe, re): (Vec<f64>, Vec<f64>) =
+            distance_errors(run, skip_s, lag_ms * 1e-3).map(|(_, filtered, raw, _)| (filtered, raw)).unzip();
         println!("lag {lag_ms:5.0} ms: filtered {:.4} raw {:.4}", rms(&fe), rms(&re));
     }
 }
