@@ -81,6 +81,12 @@ export const en = {
   'status-packets-detail': '{imu} IMU + {uwb} UWB packets',
   'status-decode-errors': 'Decode errors: {list}',
   'status-no-data': '—',
+  'heading-lost-gap': '{node}: heading lost after a {seconds} s gap. Recalibrate or hold a T-pose (press T-pose); keep moving and it is re-estimated from the body.',
+  'heading-lost-reboot': '{node}: heading lost after a reboot. Recalibrate or hold a T-pose (press T-pose); keep moving and it is re-estimated from the body.',
+  'heading-reestimated-gap': '{node}: heading re-estimated against the {reference} after a {seconds} s gap (turned {degrees}°); recalibrate if the body looks turned.',
+  'heading-reestimated-reboot': '{node}: heading re-estimated against the {reference} after a reboot (turned {degrees}°); recalibrate if the body looks turned.',
+  'heading-reanchored-gap': '{node}: heading kept as it was after a {seconds} s gap that every reference shared; the body may face another way until you recalibrate.',
+  'heading-reanchored-reboot': '{node}: heading kept as it was after a reboot that every reference shared; the body may face another way until you recalibrate.',
 
   'flag-imu-fault': 'IMU fault',
   'flag-uwb-fault': 'UWB fault',

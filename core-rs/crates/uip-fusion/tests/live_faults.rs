@@ -13,7 +13,7 @@ mod common;
 use common::*;
 
 use glam::DQuat;
-use uip_fusion::pipeline::{CalibrationStep, Frame, Heading, Pipeline, PipelineConfig};
+use uip_fusion::pipeline::{Frame, Heading, Pipeline, PipelineConfig};
 use uip_proto::{encode, Body, Packet, PacketIter, SensorId, MAX_PACKET_LEN, SENSOR_COUNT};
 use uip_sim::{Notification, SimConfig, Simulation, Transport};
 
@@ -232,11 +232,7 @@ fn fuse_stream(sim: &Simulation, stream: &[(Notification, f64)], reestimate: boo
         next_poll_s = next_poll_s.max(n.host_time_s);
         p.push_bytes(&n.bytes, n.host_time_s);
         p.poll(n.host_time_s);
-        if !calibrated && n.host_time_s > still_s {
-            p.calibrate(CalibrationStep::Still, 0.5, still_s - 0.2).expect("still step");
-            p.calibrate(CalibrationStep::TPose, 0.5, still_s - 0.2).expect("T-pose step");
-            calibrated = true;
-            p.take_frames();
+        if calibrate_after_still(&mut p, n.host_time_s, still_s, &mut calibrated) {
             continue;
         }
         shift = *s;

@@ -74,12 +74,7 @@ pub fn fuse(sim: Simulation, pipeline: PipelineConfig) -> Run {
     for n in &sim.notifications {
         p.push_bytes(&n.bytes, n.host_time_s);
         p.poll(n.host_time_s);
-        if !calibrated && n.host_time_s > still_s {
-            p.calibrate(CalibrationStep::Still, 0.5, still_s - 0.2).expect("still step");
-            p.calibrate(CalibrationStep::TPose, 0.5, still_s - 0.2).expect("T-pose step");
-            calibrated = true;
-            // Frames before the calibration are not evaluated.
-            p.take_frames();
+        if calibrate_after_still(&mut p, n.host_time_s, still_s, &mut calibrated) {
             continue;
         }
         frames.extend(p.take_frames());
@@ -464,4 +459,18 @@ pub fn vertical_strap_error_deg(run: &Run, n: usize) -> f64 {
     let err_world = sensor_to_world * nt.mount.rotation_error * sensor_to_world.inverse();
     let (axis, angle) = err_world.to_axis_angle();
     (axis.y * angle).to_degrees()
+}
+
+/// Runs the still and T-pose steps over the simulated still prefix once the stream is
+/// past it (`still_s`), and drops the frames made before: true when it just did.
+pub fn calibrate_after_still(p: &mut Pipeline, host_time_s: f64, still_s: f64, calibrated: &mut bool) -> bool {
+    if *calibrated || host_time_s <= still_s {
+        return false;
+    }
+    p.calibrate(CalibrationStep::Still, 0.5, still_s - 0.2).expect("still step");
+    p.calibrate(CalibrationStep::TPose, 0.5, still_s - 0.2).expect("T-pose step");
+    *calibrated = true;
+    // Frames before the calibration are not evaluated.
+    p.take_frames();
+    true
 }

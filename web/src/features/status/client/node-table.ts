@@ -77,6 +77,7 @@ class Row {
     this.el.dataset.connected = String(n ? isConnected(n) : false);
     this.updateLink(link);
     if (!n) return;
+    this.el.dataset.heading = n.heading?.state ?? 'trusted';
     this.#cell(
       'battery',
       n.battery_percent != null || n.battery_mv != null

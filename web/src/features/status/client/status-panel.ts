@@ -4,6 +4,7 @@ import { h, setText } from '../../../commons/dom';
 import { t } from '../../../i18n';
 import type { CaptureSession, LinkStatus } from '../../live-capture/client/capture-session';
 import type { PipelineStats } from '../shared/stats';
+import { HeadingNotices } from './heading-notices';
 import { LinkList } from './link-list';
 import { NodeTable } from './node-table';
 import { PairTable } from './pair-table';
@@ -15,6 +16,7 @@ export class StatusPanel {
   readonly nodes = new NodeTable();
   readonly pairs = new PairTable();
   readonly plot = new SignalPlot();
+  readonly headings = new HeadingNotices();
   readonly #errors: HTMLParagraphElement;
   #nodeLinks = new Map<string, LinkStatus>();
   #detach: (() => void)[] = [];
@@ -26,6 +28,7 @@ export class StatusPanel {
       { class: 'panel status', 'aria-labelledby': 'status-heading' },
       h('h2', { id: 'status-heading' }, t('status-heading')),
       h('div', { class: 'table-wrap' }, this.nodes.el),
+      this.headings.el,
       this.#errors,
       h('div', { class: 'table-wrap' }, this.pairs.el),
     );
@@ -38,6 +41,7 @@ export class StatusPanel {
     this.nodes.reset();
     this.pairs.reset();
     this.plot.clear();
+    this.headings.clear();
     this.#nodeLinks.clear();
     this.#detach = [
       session.stats.on((s) => this.#onStats(s, session.nowMs())),
@@ -54,6 +58,7 @@ export class StatusPanel {
 
   #onStats(s: PipelineStats, nowMs: number) {
     this.nodes.update(s.nodes, this.#nodeLinks, nowMs);
+    this.headings.update(s.nodes);
     this.pairs.update(s.pairs, nowMs);
     const errors = Object.entries(s.decode_errors);
     this.#errors.hidden = errors.length === 0;

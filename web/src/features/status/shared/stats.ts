@@ -32,6 +32,26 @@ export interface NodeStats {
   gyr_rad_s?: [number, number, number] | null;
   /** Latest accelerometer sample, m/s², sensor axes. */
   acc_mps2?: [number, number, number] | null;
+  /** Node clock steps undone (the node's uptime jumped while its batches kept coming). */
+  clock_steps?: number;
+  /** Whether the core trusts the node's heading (absent from older cores). */
+  heading?: HeadingStats;
+}
+
+/** A node's heading state: trusted as calibrated, lost after a gap or a reboot (off by an
+ *  unknown angle until a T-pose), or re-estimated from the body without one. */
+export interface HeadingStats {
+  state: 'trusted' | 'lost' | 'reestimated';
+  cause: 'gap' | 'reboot' | null;
+  /** Length of the gap that lost it, s (cause `gap`). */
+  gap_s?: number | null;
+  /** Time since the state last changed, ms. */
+  age_ms?: number | null;
+  /** Yaw correction applied by the re-estimation, degrees (0: none was significant). */
+  correction_deg?: number | null;
+  /** Node re-estimated against; null where every reference was lost too and this node
+   *  (the pelvis) became the body's heading as it was. */
+  against?: string | null;
 }
 
 export interface PairStats {
