@@ -136,6 +136,15 @@ test('direct: one prompt per node, command 1, loss shown, a node reconnects, dev
   await until(page, (b) => Number(document.querySelector('tr[data-node=head] [data-col=packets]').dataset.value) > b + 5, headBefore, {
     what: 'head streams again',
   });
+  // The head's samples stopped for the drop and the reconnection (well over the 0.25 s
+  // the core bridges): its heading is no longer trusted, and the panel says so and why.
+  const notice = await until(page, () => document.querySelector('[data-testid=heading-notices] li[data-node=head]')?.textContent, null, {
+    what: "the head's heading notice",
+  });
+  assert.match(notice, /^Head: heading (lost|re-estimated against the \w+|kept as it was) after a \d+\.\d s gap/);
+  assert.notEqual(await page.getAttribute('tr[data-node=head]', 'data-heading'), 'trusted', 'the head row is marked');
+  const others = await page.evaluate(() => [...document.querySelectorAll('[data-testid=heading-notices] li')].map((li) => li.dataset.node));
+  assert.ok(!others.includes('left_knee'), `the left knee's 20 ms losses are bridged, not a lost heading (${others})`);
 
   const { sent, skipped, ui } = await settleAndCompare(page);
   for (const n of NODES) assert.equal(ui[n].packets, sent[n], `${n}: every packet sent is counted`);
