@@ -303,7 +303,9 @@ def pick_mounts(verts, normals, joints, dom):
 
 def wquantile(x: np.ndarray, wt: np.ndarray, q):
     """Quantile of x where each sample counts with weight wt (here: skin area)."""
-    o = np.argsort(x)
+    # Stable: tied values keep the vertex order, so the quantile (and the committed
+    # capsules) do not depend on which sort the CPU's numpy build dispatches to.
+    o = np.argsort(x, kind="stable")
     cw = np.cumsum(wt[o])
     return np.interp(np.asarray(q) * cw[-1], cw, x[o])
 
@@ -461,7 +463,7 @@ def write_glb(path: Path, verts, normals, tris, joints, w4_idx, w4_val):
 
 
 def top4(w: np.ndarray):
-    idx = np.argsort(-w, axis=1)[:, :4]
+    idx = np.argsort(-w, axis=1, kind="stable")[:, :4]  # stable: ties as in wquantile
     val = np.take_along_axis(w, idx, axis=1)
     val = val / val.sum(axis=1, keepdims=True)
     val = val.astype(np.float32)
