@@ -499,14 +499,24 @@ class Source:
             return iter_clips(split, limit)
         return iter_folder_clips(self.folder, self.split_def, split, limit)
 
-    def key(self) -> dict:
-        # the archives' key is as it always was, so their existing builds stay cached
-        return {} if self.folder is None else {"source": {"folder": self.folder.name, "split": self.split_def}}
+    def key(self, split: str) -> dict:
+        if self.folder is not None:
+            return {"source": {"folder": self.folder.name, "split": self.split_def}}
+        return {"archives": archives_key(split)}
+
+
+def archives_key(split: str) -> list:
+    """What a build of `split` from the shared archives reads: each entry of splits.json
+    with its archive's size, so an archive added to the split (or replaced) rebuilds it
+    instead of reusing a build that never saw it."""
+    mocap = shared_dir() / "data" / "mocap"
+    entries = json.loads((mocap / "splits.json").read_text())[split]
+    return [{**e, "bytes": (mocap / e["archive"]).stat().st_size if (mocap / e["archive"]).exists() else None} for e in entries]
 
 
 def split_key(split: str, cfg: BuildConfig, limit: int | None, source: Source) -> str:
     return hashlib.sha256(json.dumps({"format": FORMAT, "split": split, "limit": limit,
-                                      "config": dataclasses.asdict(cfg), **source.key()}, sort_keys=True).encode()).hexdigest()
+                                      "config": dataclasses.asdict(cfg), **source.key(split)}, sort_keys=True).encode()).hexdigest()
 
 
 def part_label(split: str, part: tuple[int, int]) -> str:
