@@ -511,7 +511,12 @@ def archives_key(split: str) -> list:
     instead of reusing a build that never saw it."""
     mocap = shared_dir() / "data" / "mocap"
     entries = json.loads((mocap / "splits.json").read_text())[split]
-    return [{**e, "bytes": (mocap / e["archive"]).stat().st_size if (mocap / e["archive"]).exists() else None} for e in entries]
+
+    def size(archive: str) -> int | None:
+        path = mocap / archive
+        return path.stat().st_size if path.exists() else None
+
+    return [{**e, "bytes": size(e["archive"])} for e in entries]
 
 
 def split_key(split: str, cfg: BuildConfig, limit: int | None, source: Source) -> str:

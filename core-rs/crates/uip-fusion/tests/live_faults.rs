@@ -13,6 +13,8 @@ mod common;
 use common::*;
 
 use glam::DQuat;
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
 use uip_fusion::pipeline::{Frame, Heading, Pipeline, PipelineConfig};
 use uip_proto::{encode, Body, Packet, PacketIter, SensorId, MAX_PACKET_LEN, SENSOR_COUNT};
 use uip_sim::{Notification, SimConfig, Simulation, Transport};
@@ -68,17 +70,6 @@ impl Fault {
 /// A rebooting node is silent this long.
 const REBOOT_SILENCE_S: f64 = 1.0;
 
-/// Deterministic xorshift, so every run breaks the same notifications.
-struct Rng(u64);
-impl Rng {
-    fn unit(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
 /// Rewrites every packet of one notification.
 fn rewrite(n: &Notification, f: &mut dyn FnMut(Packet<'_>) -> Option<Packet<'_>>) -> Option<Notification> {
     let mut bytes = Vec::new();
@@ -99,7 +90,8 @@ fn inject(sim: &Simulation, fault: Fault) -> Vec<(Notification, f64)> {
     let t0 = sim.truth.prefix.duration_s + FAULT_AT_S;
     let t1 = t0 + fault.duration_s();
     let victim = |n: &Notification| n.link == VICTIM;
-    let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+    // Seeded, so every run breaks the same notifications.
+    let mut rng = StdRng::seed_from_u64(7);
     let mut out: Vec<(Notification, f64)> = Vec::new();
     let mut burst_until = [f64::NEG_INFINITY; SENSOR_COUNT];
     let mut held: Option<Notification> = None;
@@ -115,8 +107,8 @@ fn inject(sim: &Simulation, fault: Fault) -> Vec<(Notification, f64)> {
                 // pipeline bridges (MAX_BRIDGED_GAP_S).
                 let k = n.link.index();
                 // (At least 0.1 s apart: two bursts in a row would be one too long.)
-                if t >= burst_until[k] + 0.1 && after_prefix && rng.unit() < 0.04 {
-                    burst_until[k] = t + 0.04 + rng.unit() * 0.12;
+                if t >= burst_until[k] + 0.1 && after_prefix && rng.random::<f64>() < 0.04 {
+                    burst_until[k] = t + 0.04 + rng.random::<f64>() * 0.12;
                 }
                 if t >= burst_until[k] {
                     out.push((n.clone(), 0.0));
@@ -124,7 +116,7 @@ fn inject(sim: &Simulation, fault: Fault) -> Vec<(Notification, f64)> {
             }
             Fault::Duplicates => {
                 out.push((n.clone(), 0.0));
-                if after_prefix && rng.unit() < 0.05 {
+                if after_prefix && rng.random::<f64>() < 0.05 {
                     out.push((Notification { host_time_s: t + 0.005, ..n.clone() }, 0.0));
                 }
             }
@@ -133,7 +125,7 @@ fn inject(sim: &Simulation, fault: Fault) -> Vec<(Notification, f64)> {
                     // The held one arrives after this one, with this one's time.
                     out.push((n.clone(), 0.0));
                     out.push((Notification { host_time_s: t, ..h }, 0.0));
-                } else if after_prefix && rng.unit() < 0.05 {
+                } else if after_prefix && rng.random::<f64>() < 0.05 {
                     held = Some(n.clone());
                 } else {
                     out.push((n.clone(), 0.0));

@@ -159,14 +159,15 @@ impl Pipeline {
     fn track_headings(&mut self, t: f64, ori_world: &mut [DQuat; SENSOR_COUNT], acc_world: &mut [DVec3; SENSOR_COUNT], stale: &[bool; SENSOR_COUNT]) {
         let dt = 1.0 / self.config.model_rate_hz;
         for id in SensorId::ALL {
-            let (i, r) = (id.index(), reference_of(id).index());
+            let reference = reference_of(id);
+            let (i, r) = (id.index(), reference.index());
             let lost = self.nodes[i].heading.state.is_lost();
             if stale[i] || self.nodes[i].history.is_empty() || (lost && !self.config.reestimate_heading) {
                 continue;
             }
             let reference_usable = !stale[r] && !self.nodes[r].history.is_empty() && !self.nodes[r].heading.state.is_lost();
             let correction = if reference_usable {
-                self.nodes[i].heading.observe(ori_world[i], ori_world[r], reference_of(id), dt, t)
+                self.nodes[i].heading.observe(ori_world[i], ori_world[r], reference, dt, t)
             } else {
                 // Every reference lost too: the pelvis becomes the body's reference.
                 if id == SensorId::Pelvis {

@@ -88,6 +88,15 @@ impl Heading {
     pub fn is_lost(&self) -> bool {
         matches!(self, Heading::Lost { .. })
     }
+
+    /// Host time of the loss or the re-estimation, s (`None` while trusted).
+    #[must_use]
+    pub fn changed_at_s(&self) -> Option<f64> {
+        match *self {
+            Heading::Trusted => None,
+            Heading::Lost { since_s: t, .. } | Heading::Reestimated { at_s: t, .. } => Some(t),
+        }
+    }
 }
 
 /// Sums of the squared relative twist over a stretch of frames.

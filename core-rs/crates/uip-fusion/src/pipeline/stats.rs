@@ -120,10 +120,7 @@ impl Pipeline {
                 reboots: n.reboots,
                 clock_steps: n.clock_steps,
                 heading: n.heading.state,
-                heading_changed_s_ago: match n.heading.state {
-                    Heading::Trusted => None,
-                    Heading::Lost { since_s: t, .. } | Heading::Reestimated { at_s: t, .. } => Some((now_s - t).max(0.0)),
-                },
+                heading_changed_s_ago: n.heading.state.changed_at_s().map(|t| (now_s - t).max(0.0)),
                 resting: n.resting(),
                 latest_gyr_rad_s: n.latest_signals().map(|s| s.0),
                 latest_acc_mps2: n.latest_signals().map(|s| s.1),

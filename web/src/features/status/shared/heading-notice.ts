@@ -19,14 +19,13 @@ export interface HeadingNotice {
 export function headingNotice(n: NodeStats): HeadingNotice | null {
   const h = n.heading;
   if (!h || h.state === 'trusted') return null;
-  const gap = h.cause === 'gap' && h.gap_s != null ? h.gap_s.toFixed(1) : null;
-  const cause = gap == null ? 'reboot' : 'gap';
-  if (h.state === 'lost') {
-    return { node: n.name, state: 'lost', key: `heading-lost-${cause}`, values: gap == null ? {} : { seconds: gap } };
-  }
+  const cause = h.cause === 'reboot' ? 'reboot' : 'gap';
+  // A gap's length is always reported; '?' only if a core ever sends none.
+  const seconds = h.gap_s != null && Number.isFinite(h.gap_s) ? h.gap_s.toFixed(1) : '?';
+  const values: Record<string, string> = cause === 'gap' ? { seconds } : {};
+  if (h.state === 'lost') return { node: n.name, state: 'lost', key: `heading-lost-${cause}`, values };
   if (h.age_ms != null && h.age_ms > REESTIMATED_NOTICE_MS) return null;
-  const values: Record<string, string> = { degrees: Math.abs(h.correction_deg ?? 0).toFixed(0) };
-  if (gap != null) values.seconds = gap;
+  values.degrees = Math.abs(h.correction_deg ?? 0).toFixed(0);
   if (h.against == null) return { node: n.name, state: 'reestimated', key: `heading-reanchored-${cause}`, values };
   return { node: n.name, state: 'reestimated', key: `heading-reestimated-${cause}`, values: { ...values, reference: h.against } };
 }
