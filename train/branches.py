@@ -36,15 +36,15 @@ def branch_errors(ckpt_path: str, data_dir: str, true_distances: bool = False) -
     with torch.no_grad():
         for i in range(0, len(windows), cfg["batch_size"]):
             b = to_batch(windows[i:i + cfg["batch_size"]])
-            target = b["leaf_pos_root"] / b["head_pelvis_m"][..., None, None]
+            target = b["leaf_pos_root"] / b["normaliser_m"][..., None, None]
             x = b["model_input"].clone()
-            if true_distances:  # normalised like the input: head-pelvis = 1
-                x[..., DIST] = pairwise_distances(target)
+            if true_distances:  # in the input's unit
+                x[..., DIST] = b["dist_true"]
             out, _ = model(x)
             for k in errs:
                 if out[k] is not None:
                     errs[k].append((out[k] - target).norm(dim=-1).numpy())
-                    cm[k].append(100.0 * ((out[k] - target).norm(dim=-1) * b["head_pelvis_m"][..., None]).numpy())
+                    cm[k].append(100.0 * ((out[k] - target).norm(dim=-1) * b["normaliser_m"][..., None]).numpy())
             if out["gate"] is not None:
                 gates.append(out["gate"].numpy())
     res = {"step": ck["step"], "windows": len(windows)}

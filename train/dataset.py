@@ -37,7 +37,9 @@ clips back in the full build's order and writes `<out>/<split>/`: the same shard
 for byte in their arrays, as one full build.
 
 Robustness shards (`--perturb`, test split, written to `<out>/test-<name>/`):
-`noise=K` scales the UWB noise by K (paper Fig. 9); `drop=F` removes the ranging
+`noise=K` scales the UWB noise by K (paper Fig. 9); `nlos_bias=B` adds the harsher
+variant's NLOS range bias, B m per unit occluded fraction (the default is Eq. 11's
+zero-mean noise; `uip_sim::NLOS_BIAS_VARIANT_M` is 0.10); `drop=F` removes the ranging
 reports of a random fraction F of rounds; `missing=NODE` removes every ranging report
 of one node (e.g. `missing=left_wrist`).
 """
@@ -84,6 +86,7 @@ class BuildConfig:
     contact_speed_mps: float = 0.1      # foot contact: slower than this ...
     contact_height_m: float = 0.05      # ... and this close to its lowest height in the clip
     uwb_noise_scale: float = 1.0        # perturbations (test robustness shards)
+    uwb_nlos_bias_per_fraction_m: float = 0.0  # 0: Eq. 11 (zero-mean); > 0: the NLOS-bias variant
     drop_round_fraction: float = 0.0
     missing_node: str = ""
 
@@ -341,14 +344,16 @@ def process_clip(job):
                 motion = motion.time_scaled(speed)
         if motion.frames < cfg.min_clip_s * FPS:
             raise ValueError(f"{motion.frames} frames: shorter than {cfg.min_clip_s} s")
-        sim = uip_core.simulate(motion, height, seed, uwb_noise_scale=cfg.uwb_noise_scale)
+        sim = uip_core.simulate(motion, height, seed, uwb_noise_scale=cfg.uwb_noise_scale,
+                                uwb_nlos_bias_per_fraction_m=cfg.uwb_nlos_bias_per_fraction_m)
         notes = perturb(sim["notifications"], cfg, rng)
-        frames = fuse(notes, sim, height)
-        arrays = targets(motion, sim, frames, height, cfg)
+        frames, normaliser_m = fuse(notes, sim, height)
+        arrays = targets(motion, sim, frames, normaliser_m, height, cfg)
     except (ValueError, RuntimeError, OSError, KeyError) as e:
         return {"name": name, "reason": str(e)}, None
     meta = {"name": name, "frames": int(arrays["model_input"].shape[0]), "mirrored": mirrored,
-            "speed": round(speed, 4), "height_m": round(height, 4), "seed": seed, "skeleton": motion.skeleton}
+            "speed": round(speed, 4), "height_m": round(height, 4), "seed": seed, "skeleton": motion.skeleton,
+            "tpose_heading_rad": round(float(sim["tpose_heading_rad"]), 6)}
     return meta, arrays
 
 
@@ -370,7 +375,8 @@ def import_amass_npz(path: Path, name: str):
 
 def fuse(notifications, sim, height_m):
     """The live pipeline on the simulated stream, calibrated on the still T-pose prefix
-    exactly as a user's still and T-pose steps would be."""
+    exactly as a user's still and T-pose steps would be. Returns its frames and the
+    distance normaliser it divided the distances by (m)."""
     import uip_core
 
     pipeline = uip_core.Pipeline(body_height_m=height_m)
@@ -388,10 +394,19 @@ def fuse(notifications, sim, height_m):
     if not calibrated:
         raise ValueError("stream ended inside the calibration prefix")
     pipeline.poll(notifications[-1][0] + 1.0)
-    return pipeline.take_frames()
+    return pipeline.take_frames(), pipeline.distance_normaliser_m
 
 
-def targets(motion, sim, frames, height_m, cfg: BuildConfig):
+def capture_yaw(heading_rad: float) -> np.ndarray:
+    """(3, 3) rotation about +y by -heading: the motion's world -> the capture world, the
+    pipeline's (the T-pose calibration turns the wearer's facing then to +z). The app
+    draws the body and its path in this world, so translation is scored in it."""
+    from train.shards import yaw_rotmat
+
+    return yaw_rotmat(-np.degrees(heading_rad))
+
+
+def targets(motion, sim, frames, normaliser_m, height_m, cfg: BuildConfig):
     """Aligns pipeline frames with ground truth and computes every target of the shard."""
     import uip_core
 
@@ -420,12 +435,14 @@ def targets(motion, sim, frames, height_m, cfg: BuildConfig):
     low = np.percentile(foot[..., 1], 5, axis=0)
     contact = (speed < cfg.contact_speed_mps) & (foot[..., 1] < low + cfg.contact_height_m)
     f32 = np.float32
+    to_capture = capture_yaw(float(sim["tpose_heading_rad"]))
     return {
         "model_input": frames["model_input"][keep].astype(f32),
         "leaf_pos_root": leaf_pos_root.astype(f32),
         "pose_local_wxyz": motion.local_rotations_wxyz[c].astype(f32),
-        "joint_pos_world": joint_pos.astype(f32),
-        "root_trans": root.astype(f32),
+        "joint_pos_world": (joint_pos @ to_capture.T).astype(f32),  # capture world
+        "root_trans": (root @ to_capture.T).astype(f32),  # capture world
+        "distance_normaliser_m": np.full(len(root), normaliser_m, f32),
         "root_vel_root": root_vel_root.astype(f32),
         "contact": contact.astype(f32),
         "distance_true_m": sim["distance_m"][idx].astype(f32),
@@ -651,7 +668,7 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--shard-frames", type=int, default=BuildConfig.shard_frames, help="frames per shard")
     ap.add_argument("--perturb", action="append", default=[],
-                    help="robustness test shards: noise=K, drop=F or missing=NODE (repeatable)")
+                    help="robustness test shards: noise=K, nlos_bias=B, drop=F or missing=NODE (repeatable)")
     ap.add_argument("--source", type=Path, default=None, help="a folder of BVH, ASF/AMC and AMASS .npz clips")
     ap.add_argument("--split", type=Path, default=None, help="the folder's split file (default: proposed)")
     ap.add_argument("--propose-split", choices=("subject", "folder"), default="subject",
@@ -682,6 +699,7 @@ def main(argv=None):
         for spec in args.perturb:
             key, _, value = spec.partition("=")
             variant = {"noise": {"uwb_noise_scale": float(value or 1)},
+                       "nlos_bias": {"uwb_nlos_bias_per_fraction_m": float(value or 0.1)},
                        "drop": {"drop_round_fraction": float(value or 0.1)},
                        "missing": {"missing_node": value}}.get(key)
             if variant is None or (key == "missing" and value not in SENSORS):

@@ -67,7 +67,7 @@ Predictor = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 # --- perturbations of the distance features --------------------------------------------------
 def distance_noise(clip: Clip, scale: float) -> np.ndarray:
     x = clip.data["model_input"].copy()
-    true = clip.data["distance_true_m"] / clip.data["distance_true_m"][:, HEAD_PELVIS_PAIR:HEAD_PELVIS_PAIR + 1]
+    true = clip.data["distance_true_m"] / clip.data["distance_normaliser_m"][:, None]
     x[:, DIST] = true + scale * (x[:, DIST] - true)
     return x
 
@@ -105,12 +105,12 @@ def robustness_inputs(clips: list[Clip], seed: int = 0) -> dict[str, list[np.nda
 
 def distance_error_cm(clips: list[Clip]) -> dict[str, float]:
     """How far the distances the models read are from the truth, in cm: the normalised
-    input scaled back by the true head-pelvis distance, against the true sensor distances
-    (missing distances left out)."""
+    input scaled back by its normaliser, against the true sensor distances (missing
+    distances left out)."""
     errs = []
     for c in clips:
         true = c.data["distance_true_m"].astype(np.float64)
-        read = c.data["model_input"][:, DIST].astype(np.float64) * true[:, HEAD_PELVIS_PAIR:HEAD_PELVIS_PAIR + 1]
+        read = c.data["model_input"][:, DIST].astype(np.float64) * c.data["distance_normaliser_m"][:, None]
         e = 100.0 * (read - true)
         errs.append(e[np.isfinite(e)])
     e = np.concatenate(errs)

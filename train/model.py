@@ -56,6 +56,8 @@ class ModelConfig:
     corr_smoothing: float = 0.0  # gcn_prior: per-frame factor of the causal low-pass on that correction; 0 = none
     corr_window: int = 30  # ... frames of it kept (0.5 s; at 0.8, 0.8^30 < 0.1 % of the weight is cut off)
     decoder_distances: bool = True  # UIP's decoder also reads the distances (no_gcn's always does)
+    geo_steps: int = 0  # UIP: gradient steps of multilateration from the LSTM's estimate before the GCN; 0 = none
+    geo_prior_weight: float = 0.3  # ... initial weight of that estimate against the distances (learned per leaf)
     pose_smoothing: float = 0.0  # per-frame factor of a causal low-pass on the output joint rotations; 0 = none.
     # Not trained with: chosen after training on validation clips (train/smoothing.py), any kind
     pose_window: int = 30  # ... frames of it kept (at 0.5, 0.5^30: nothing is cut off)
@@ -78,9 +80,12 @@ def effective_args(args: dict) -> dict:
     unused = set()
     if kind != ModelKind.UIP:
         unused |= {"gcn_hidden", "gcn_blocks", "gcn_prior", "corr_smoothing", "corr_window", "decoder_distances",
-                   "acc_low", "acc_high", "gate_window"}
-    elif not a["gcn_prior"] or a["corr_smoothing"] == 0:
-        unused |= {"corr_smoothing", "corr_window"}
+                   "acc_low", "acc_high", "gate_window", "geo_steps", "geo_prior_weight"}
+    else:
+        if not a["gcn_prior"] or a["corr_smoothing"] == 0:
+            unused |= {"corr_smoothing", "corr_window"}
+        if a["geo_steps"] == 0:
+            unused |= {"geo_steps", "geo_prior_weight"}
     unused |= {"pose_smoothing", "pose_window"}  # set after training: a post-filter, no weights
     return {k: v for k, v in a.items() if k not in unused}
 
@@ -218,6 +223,38 @@ def distance_pull(pts: torch.Tensor, dist: torch.Tensor) -> torch.Tensor:
     length = (diff.pow(2).sum(-1, keepdim=True) + 1e-9).sqrt()
     residual = torch.where(torch.isfinite(dist), dist - length[..., 0], torch.zeros_like(dist))  # (B, T, 15)
     return _PULL_SIGN.to(pts.dtype) @ (residual[..., None] * diff / length)  # (6, 15) @ (B, T, 15, 3)
+
+
+class Multilateration(nn.Module):
+    """Leaf positions fitted to the measured distances, starting from the LSTM's estimate:
+    `steps` gradient steps on sum_k (|p_i - p_j| - D_k)^2 + w_i |p_i - P_t,i|^2 with the
+    pelvis held at the origin. The 15 distances fix the six nodes' shape up to a rotation
+    (12 of the leaves' 15 degrees of freedom); the estimate's weight w holds the rest
+    and how far to trust noisy distances, one learned value per leaf. No learned mapping
+    stands between a distance and the position it moves, so a perfect distance corrects
+    a position at once, and missing ones (NaN) pull nowhere (`distance_pull`).
+
+    A fixed number of plain gradient steps rather than a Gauss-Newton solve: ONNX (and
+    the browser's runtime) has no linear solver, and from the LSTM's estimate, within a
+    few centimetres, the steps converge in a handful of iterations."""
+
+    def __init__(self, cfg: ModelConfig):
+        super().__init__()
+        self.steps = cfg.geo_steps
+        self.log_w = nn.Parameter(torch.full((N_LEAVES,), float(np.log(cfg.geo_prior_weight))))
+
+    def forward(self, prior: torch.Tensor, dist: torch.Tensor) -> torch.Tensor:
+        """prior (B, T, 5, 3), dist (B, T, 15), both in the input's distance unit -> (B, T, 5, 3)."""
+        w = self.log_w.exp()[:, None]  # (5, 1)
+        # Each leaf has five pairs: the distance term's curvature along a pair is at most 5
+        # (all pairs aligned), so this step stays stable for any geometry.
+        step = 1.0 / (5.0 + w)
+        zero = torch.zeros_like(prior[..., :1, :])
+        p = prior
+        for _ in range(self.steps):
+            pull = distance_pull(torch.cat([p, zero], -2), dist)[..., :N_LEAVES, :]  # (B, T, 5, 3)
+            p = p + step * (pull - w * (p - prior))
+        return p
 
 
 class DAGCN(nn.Module):
@@ -359,6 +396,8 @@ class UIPModel(nn.Module):
         n_imu = 3 * N_SENSORS + 9 * N_SENSORS  # 72
         self.pos_lstm = RecurrentNet(n_imu + (N_PAIRS if self.kind == ModelKind.NO_GCN else 0), 3 * N_LEAVES, cfg)
         self.gcn = DAGCN(cfg) if self.kind == ModelKind.UIP else None
+        self.geo = Multilateration(cfg) if self.kind == ModelKind.UIP and cfg.geo_steps > 0 else None
+        assert self.geo is None or cfg.gcn_prior, "geo_steps fits the GCN's prior: it needs gcn_prior"
         self.gate = AccelerationGate(cfg) if self.kind == ModelKind.UIP else None
         self.corr_smoother = (CausalSmoother(3 * N_LEAVES, cfg.corr_smoothing, cfg.corr_window)
                          if self.kind == ModelKind.UIP and cfg.gcn_prior and cfg.corr_smoothing > 0 else None)
@@ -401,14 +440,17 @@ class UIPModel(nn.Module):
         pos_in = torch.cat([imu, e_pairs], -1) if self.kind == ModelKind.NO_GCN else imu
         p_t, new["pos_h"], new["pos_c"] = self.pos_lstm(pos_in, s["pos_h"], s["pos_c"])
         p_t = p_t.reshape(b, t, N_LEAVES, 3)  # (B, T, 5, 3)
-        out = {"p_lstm": p_t, "p_gcn": None, "gate": None, "p_fused": p_t}
+        out = {"p_lstm": p_t, "p_geo": None, "p_gcn": None, "gate": None, "p_fused": p_t}
 
         # Branch 2 (UIP only): DA-GCN -> P_s, fused by each leaf's own acceleration (Eq. 8).
         if self.gcn is not None:
-            p_s = self.gcn(ori, e_pairs, *((p_t.detach(), dist) if self.cfg.gcn_prior else ()))  # (B, T, 5, 3)
+            # The GCN's prior: the LSTM's estimate, or that estimate fitted to the distances.
+            prior = p_t.detach() if self.geo is None else self.geo(p_t.detach(), dist)
+            out["p_geo"] = None if self.geo is None else prior
+            p_s = self.gcn(ori, e_pairs, *((prior, dist) if self.cfg.gcn_prior else ()))  # (B, T, 5, 3)
             if self.corr_smoother is not None:
-                corr, new["corr_hist"] = self.corr_smoother((p_s - p_t.detach()).reshape(b, t, -1), s["corr_hist"])
-                p_s = p_t.detach() + corr.reshape(b, t, N_LEAVES, 3)
+                corr, new["corr_hist"] = self.corr_smoother((p_s - prior).reshape(b, t, -1), s["corr_hist"])
+                p_s = prior + corr.reshape(b, t, N_LEAVES, 3)
             w, new["gate_hist"] = self.gate(leaf_acc_magnitude(acc), s["gate_hist"])  # (B, T, 5)
             out.update(p_gcn=p_s, gate=w, p_fused=w[..., None] * p_t + (1.0 - w[..., None]) * p_s)
 
@@ -485,8 +527,10 @@ def pairwise_distances(p: torch.Tensor) -> torch.Tensor:
 def distance_aware_loss(p_hat, p_target, dist_measured, lam: float):
     """Paper Eq. 9, written as a loss to minimise: (1 - cos(P_hat, P~)) + lam * |d(P_hat) - D|_1.
 
-    All in head-pelvis units: p_target = leaf_pos_root / true head-pelvis distance and
-    D = the measured normalised distances of the model input (NaN entries skipped).
+    All in the input's distance unit (the wearer's T-pose head-pelvis, `features.rs`):
+    p_target = leaf_pos_root / that normaliser and D = the true distances in the same
+    unit (NaN entries skipped). The paper's D is the measured distances; the truth is at
+    hand in training, and a target that carries the UWB noise teaches that noise.
     """
     cos = F.cosine_similarity(p_hat, p_target, dim=-1, eps=1e-6)  # (B, T, 5)
     ok = torch.isfinite(dist_measured)
@@ -509,10 +553,11 @@ def accumulated_velocity_loss(v_hat, v, windows=(1, 3, 9, 27)):
 
 def pose_losses(out: dict, batch: dict, dist_lambda: float, pos_l2: float = 0.0) -> dict[str, torch.Tensor]:
     """Loss terms (and the `leaf_err` diagnostic, not a loss). batch: model_input (B, T, 87), leaf_pos_root (B, T, 5, 3) m,
-    head_pelvis_m (B, T), rot_reduced (B, T, 15, 3, 3), contact (B, T, 2), vel_root (B, T, 3) m/s."""
-    target = batch["leaf_pos_root"] / batch["head_pelvis_m"][..., None, None]  # head-pelvis units
-    dist = batch["model_input"][..., DIST]
-    branches = [out["p_lstm"]] + ([out["p_gcn"]] if out["p_gcn"] is not None else [])
+    normaliser_m (B, T), dist_true (B, T, 15) input units, rot_reduced (B, T, 15, 3, 3), contact (B, T, 2),
+    vel_root (B, T, 3) m/s."""
+    target = batch["leaf_pos_root"] / batch["normaliser_m"][..., None, None]  # the input's distance unit
+    dist = batch["dist_true"]
+    branches = [out["p_lstm"]] + [out[k] for k in ("p_geo", "p_gcn") if out.get(k) is not None]
     pos = sum(distance_aware_loss(p, target, dist, dist_lambda) for p in branches)
     if pos_l2 > 0:  # optional, not in the paper: Eq. 9 fixes the scale only through lambda * L1
         pos = pos + pos_l2 * sum((p - target).pow(2).sum(-1).mean() for p in branches)

@@ -1,7 +1,7 @@
 """Reads training shards (`docs/dataset.md`, format 1) and cuts them into training windows.
 
     clips = load_split("train/data/train")       # list[Clip], one per mocap clip
-    train, val = split_train_val(clips, 0.05, seed=1337)
+    train, val = split_train_val(clips, 0.05, seed=1337)  # by whole groups of near-repeats
     batches = WindowSampler(train, seq_len=120, batch_size=32, seed=1)
     batch = batches.sample()                       # dict of torch tensors, (B, T, ...)
 """
@@ -23,9 +23,10 @@ from train.rotations import quat_wxyz_to_rotmat
 SHAPES = {
     "model_input": (INPUT_DIM,), "leaf_pos_root": (5, 3), "pose_local_wxyz": (24, 4), "joint_pos_world": (24, 3),
     "root_trans": (3,), "root_vel_root": (3,), "contact": (2,), "distance_true_m": (N_PAIRS,),
-    "occluded_fraction": (N_PAIRS,), "acc_mag": (6,),
+    "occluded_fraction": (N_PAIRS,), "acc_mag": (6,), "distance_normaliser_m": (),
 }
-TRAIN_KEYS = ("model_input", "leaf_pos_root", "pose_local_wxyz", "contact", "root_vel_root", "distance_true_m")
+TRAIN_KEYS = ("model_input", "leaf_pos_root", "pose_local_wxyz", "contact", "root_vel_root", "distance_true_m",
+              "distance_normaliser_m")
 EVAL_KEYS = TRAIN_KEYS + ("root_trans", "acc_mag")
 LIMB_NODES = tuple(SENSORS.index(s) for s in ("lw", "rw", "lk", "rk"))  # nodes whose distances may go missing
 
@@ -80,15 +81,71 @@ def load_split(split_dir: str | Path, keys: tuple[str, ...] = EVAL_KEYS) -> list
     return clips
 
 
+def source_group(name: str) -> str:
+    """The group of near-repeats a clip belongs to, from its name ("<archive>/<path>"):
+    Bandai Namco's content x style ("bandai-namco:dataset-2/wave-left-hand_elderly", its
+    17-104 takes of one performance), a CMU subject ("cmu:05", the same person across the
+    BVH archives), else the clip's folder (the salsa / Indian dance / martial-arts sets, a
+    user's own folders)."""
+    path = name.split("/")
+    stem = path[-1].rsplit(".", 1)[0]
+    if "bandai-namco" in path[0] and len(path) >= 2:
+        parts = stem.split("_")  # dataset-N_<content>_<style>_<take>
+        if len(parts) >= 4:
+            return f"bandai-namco:{parts[0]}/{parts[1]}_{parts[2]}"
+    if "subjects" in path[:-1]:
+        return f"cmu:{path[path.index('subjects') + 1]}"
+    return "/".join(path[1:-1]) or path[0]
+
+
+def source_content(group: str) -> str:
+    """What a group performs, without the style: Bandai's content ("...dataset-2/wave-left-hand"
+    for all seven styles of it); any other group is its own content."""
+    return group.rsplit("_", 1)[0] if group.startswith("bandai-namco:") else group
+
+
+def source_family(group: str) -> str:
+    """The source a group comes from ("bandai-namco", "cmu", or the folder's top)."""
+    return group.split(":", 1)[0] if ":" in group else group.split("/", 1)[0]
+
+
 def split_train_val(clips: list[Clip], val_fraction: float, seed: int) -> tuple[list[Clip], list[Clip]]:
-    """Validation clips carved out of the train split, by source clip name, so that the mirrored
-    and re-timed variants of one recording never sit on both sides. At least one of each."""
+    """Validation carved out of the train split by whole groups of near-repeats
+    (`source_group`): within each source family, groups in a seeded order until they hold
+    `val_fraction` of its clips, at least one group of every family that has two. A
+    clip-level split would put takes of one performance on both sides (Bandai dataset-2:
+    validation then scored like training). Mirrored and re-timed variants share a name,
+    so they stay together too. With fewer than two groups in all, clips are split instead
+    (the synthetic fixture)."""
     names = sorted({c.name for c in clips})
     if len(names) < 2:
         raise ShardError(f"need at least two source clips to carve out validation, got {len(names)}")
-    order = np.random.default_rng(seed).permutation(len(names))
-    n_val = min(len(names) - 1, max(1, round(val_fraction * len(names))))
-    val_names = {names[i] for i in order[:n_val]}
+    rng = np.random.default_rng(seed)
+    groups: dict[str, list[str]] = {}
+    for n in names:
+        groups.setdefault(source_group(n), []).append(n)
+    val_names: set[str] = set()
+    if len(groups) < 2:
+        order = rng.permutation(len(names))
+        val_names = {names[i] for i in order[:min(len(names) - 1, max(1, round(val_fraction * len(names))))]}
+    else:
+        families: dict[str, list[str]] = {}
+        for g in sorted(groups):
+            families.setdefault(source_family(g), []).append(g)
+        for fam in sorted(families):
+            gs = families[fam]
+            if len(gs) < 2:
+                continue
+            want = val_fraction * sum(len(groups[g]) for g in gs)
+            taken = 0
+            for i in rng.permutation(len(gs)):
+                if taken >= want and taken > 0:
+                    break
+                val_names.update(groups[gs[i]])
+                taken += len(groups[gs[i]])
+        if not val_names:
+            g = sorted(groups)[int(rng.integers(len(groups)))]
+            val_names = set(groups[g])
     return [c for c in clips if c.name not in val_names], [c for c in clips if c.name in val_names]
 
 
@@ -99,7 +156,8 @@ def to_batch(windows: list[dict[str, np.ndarray]], device="cpu") -> dict[str, to
     out = {
         "model_input": g["model_input"],  # (B, T, 87)
         "leaf_pos_root": g["leaf_pos_root"],  # (B, T, 5, 3) m
-        "head_pelvis_m": g["distance_true_m"][..., HEAD_PELVIS_PAIR],  # (B, T)
+        "normaliser_m": g["distance_normaliser_m"],  # (B, T): what the input distances are divided by
+        "dist_true": g["distance_true_m"] / g["distance_normaliser_m"][..., None],  # (B, T, 15), input units
         "rot_reduced": rot,  # (B, T, 15, 3, 3)
         "contact": g["contact"],  # (B, T, 2)
         "vel_root": g["root_vel_root"] * FPS,  # (B, T, 3) m/s, root frame
@@ -192,7 +250,7 @@ class WindowSampler:
 
     def __init__(self, clips: list[Clip], seq_len: int, batch_size: int, seed: int, drop_node_prob: float = 0.0,
                  device="cpu", short_len: int | None = None, heading: HeadingAugment | None = None,
-                 rank: int = 0, world: int = 1):
+                 rank: int = 0, world: int = 1, balance_contents: bool = False):
         if batch_size % world:
             raise ShardError(f"batch_size {batch_size} does not split into {world} equal per-rank batches")
         self.mine = range(rank * batch_size // world, (rank + 1) * batch_size // world)
@@ -207,15 +265,19 @@ class WindowSampler:
         short_frames = sum(c.frames for c in self.short)
         self.frames = long_frames + short_frames
         self.p_short = short_frames / self.frames
-        self.p_long_clip = self._weights(self.long, seq_len)
-        self.p_short_clip = self._weights(self.short, self.short_len)
+        share = content_shares(self.clips) if balance_contents else None
+        self.p_long_clip = self._weights(self.long, seq_len, share)
+        self.p_short_clip = self._weights(self.short, self.short_len, share)
+        if share is not None:  # the long/short choice follows the weighted frames too
+            w = lambda cs: sum(c.frames * share[c.name] for c in cs)  # noqa: E731
+            self.p_short = w(self.short) / (w(self.long) + w(self.short))
         self.seq_len, self.batch_size, self.drop, self.device = seq_len, batch_size, drop_node_prob, device
         self.rng = np.random.default_rng(seed)
         self.heading = heading or HeadingAugment()
 
     @staticmethod
-    def _weights(clips: list[Clip], length: int) -> np.ndarray | None:
-        starts = np.array([c.frames - length + 1 for c in clips], dtype=np.float64)
+    def _weights(clips: list[Clip], length: int, share: dict[str, float] | None = None) -> np.ndarray | None:
+        starts = np.array([(c.frames - length + 1) * (share[c.name] if share else 1.0) for c in clips], dtype=np.float64)
         return starts / starts.sum() if len(clips) else None
 
     def sample(self) -> dict[str, torch.Tensor]:
@@ -236,6 +298,19 @@ class WindowSampler:
                 w["model_input"] = heading_error(w["model_input"], yaw).astype(np.float32)
             windows.append(w)
         return to_batch(windows, self.device)
+
+
+def content_shares(clips: list[Clip]) -> dict[str, float]:
+    """Per clip name, the factor on its windows' sampling weight that caps each content
+    (`source_content`) at the median content's frames: Bandai dataset-2 is two thirds hand
+    raises and waves in 17-104 takes each, so by frames alone those would fill most
+    batches and the CMU subjects (dance, sport, walks in every direction) few."""
+    frames: dict[str, float] = {}
+    content = {c.name: source_content(source_group(c.name)) for c in clips}
+    for c in clips:
+        frames[content[c.name]] = frames.get(content[c.name], 0.0) + c.frames
+    cap = float(np.median(list(frames.values())))
+    return {name: min(1.0, cap / frames[k]) for name, k in content.items()}
 
 
 def fixed_windows(clips: list[Clip], seq_len: int, limit: int) -> list[dict[str, np.ndarray]]:

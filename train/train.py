@@ -70,6 +70,7 @@ class TrainConfig:
     batch_size: int = 32  # windows per step (paper: 256 sequences, on a GPU)
     drop_node_prob: float = 0.1  # chance a window loses one limb node's distances (robustness)
     heading_prob: float = 0.0  # chance a window's nodes report wrong headings (shards.HeadingAugment)
+    balance_contents: bool = False  # cap each content's share of the windows at the median content's (shards.content_shares)
     heading_offset_deg: float = 15.0  # ... each node off by up to this much (calibration error)
     heading_rate_deg_s: float = 0.5  # ... and drifting by up to this much (6-axis filters do)
     # --- optimisation ----------------------------------------------------------------------
@@ -96,6 +97,8 @@ class TrainConfig:
     corr_smoothing: float = 0.0  # gcn_prior: causal low-pass factor on that correction (model.CausalSmoother)
     corr_window: int = 30  # ... frames it spans
     decoder_distances: bool = True  # UIP's decoder also reads the distances
+    geo_steps: int = 0  # UIP: multilateration steps from the LSTM's estimate, the GCN's prior (model.Multilateration)
+    geo_prior_weight: float = 0.3  # ... the estimate's initial weight against the distances
     gate_window: int = 15  # frames of past |a| for the fusion gate
     # --- loss ------------------------------------------------------------------------------
     dist_lambda: float = 0.01  # lambda of the distance-aware loss (paper Eq. 9)
@@ -275,7 +278,7 @@ def train_one(cfg: TrainConfig, kind: str, train_clips, val_clips, device, ranks
     torch.manual_seed(cfg.seed + 1 + step + 1_000_003 * ranks.rank)
     heading = HeadingAugment(cfg.heading_prob, cfg.heading_offset_deg, cfg.heading_rate_deg_s)
     sampler = WindowSampler(train_clips, cfg.seq_len, cfg.batch_size, cfg.seed + step, cfg.drop_node_prob, device,
-                            heading=heading, rank=ranks.rank, world=ranks.world)
+                            heading=heading, rank=ranks.rank, world=ranks.world, balance_contents=cfg.balance_contents)
     if step > 0 and "sampler_rng" in ck:  # the windows an uninterrupted run would have drawn next
         sampler.rng.bit_generator.state = ck["sampler_rng"]
     net = model if ranks.world == 1 else DistributedDataParallel(

@@ -56,7 +56,8 @@ def synthetic_clip(frames: int, rng: np.random.Generator, dist_noise_m: float = 
     acc_in[:, ROOT_SENSOR] = np.einsum("tij,tj->ti", r_inv, acc[:, ROOT_SENSOR])
     ori_in = np.einsum("tij,tsjk->tsik", r_inv, seg)
     ori_in[:, ROOT_SENSOR] = r_root
-    dist_in = dist_meas / dist_meas[:, HEAD_PELVIS_PAIR:HEAD_PELVIS_PAIR + 1]
+    normaliser = float(dist_true[0, HEAD_PELVIS_PAIR])  # one per clip, as the pipeline's (features.rs)
+    dist_in = dist_meas / normaliser
     model_input = np.concatenate([acc_in.reshape(frames, -1), ori_in.reshape(frames, -1), dist_in], -1)
 
     leaf = np.einsum("tij,tsj->tsi", r_inv, mounts[:, :5] - mounts[:, ROOT_SENSOR:ROOT_SENSOR + 1])
@@ -76,6 +77,7 @@ def synthetic_clip(frames: int, rng: np.random.Generator, dist_noise_m: float = 
         "distance_true_m": f32(dist_true),
         "occluded_fraction": np.zeros_like(dist_true, dtype=np.float32),
         "acc_mag": f32(np.linalg.norm(acc, axis=-1)),
+        "distance_normaliser_m": np.full(frames, normaliser, np.float32),
     }
 
 

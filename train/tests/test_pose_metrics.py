@@ -81,7 +81,7 @@ def test_distance_perturbations(clip):
     c = synthetic_clip_record(clip)
     x = c.data["model_input"]
     assert np.allclose(distance_noise(c, 1.0), x, atol=1e-6)
-    true = c.data["distance_true_m"] / c.data["distance_true_m"][:, 14:15]
+    true = c.data["distance_true_m"] / c.data["distance_normaliser_m"][:, None]
     assert np.allclose(distance_noise(c, 0.0)[:, DIST], true, atol=1e-6)
     assert np.allclose(distance_noise(c, 3.0)[:, DIST] - true, 3 * (x[:, DIST] - true), atol=1e-5)
     missing = drop_node_distances(x, 2)

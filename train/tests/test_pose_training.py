@@ -9,7 +9,7 @@ import torch
 
 from train import evaluate, export, smoothing, train
 from train.model import ModelConfig, UIPModel
-from train.shards import ShardError, WindowSampler, load_split, split_train_val
+from train.shards import Clip, ShardError, WindowSampler, load_split, source_group, split_train_val
 from train.tests.synthetic import write_synthetic_split
 
 TINY_ARGS = ["--hidden=32", "--gcn_hidden=16", "--gcn_blocks=1", "--seq_len=48", "--batch_size=4",
@@ -54,6 +54,27 @@ def test_loader_and_validation_split(tmp_path):
     (d / "meta.json").write_text(json.dumps({"format": 2, "fps": 60}))
     with pytest.raises(ShardError, match="format 2"):
         load_split(d)
+
+
+
+def test_validation_holds_out_whole_groups():
+    assert source_group("bandai-namco.tar.xz/bandai-namco/dataset-2/dataset-2_wave-left-hand_elderly_017.bvh") \
+        == "bandai-namco:dataset-2/wave-left-hand_elderly"
+    assert source_group("cmu-bvh.tar.xz/cmu-bvh/subjects/05/05_01.bvh") == "cmu:05"
+    assert source_group("cmu-bvh-extra.tar.xz/cmu-bvh-extra/subjects/05/05_10.bvh") == "cmu:05"
+    assert source_group("cmu-bvh.tar.xz/cmu-bvh/salsa-indian-martial/salsa/03.bvh") == "cmu-bvh/salsa-indian-martial/salsa"
+    names = [f"bandai-namco.tar.xz/bandai-namco/dataset-2/dataset-2_{c}_{s}_{k:03d}.bvh"
+             for c in ("walk", "run", "wave-left-hand") for s in ("normal", "elderly", "active", "feminine")
+             for k in range(20)]
+    names += [f"cmu-bvh.tar.xz/cmu-bvh/subjects/{p:02d}/{p:02d}_{k:02d}.bvh" for p in range(5, 14) for k in range(4)]
+    names += [f"cmu-bvh-extra.tar.xz/cmu-bvh-extra/subjects/{p:02d}/{p:02d}_{k + 20:02d}.bvh" for p in (5, 6) for k in range(3)]
+    clips = [Clip(n, {}) for n in names]
+    for seed in range(5):
+        tr, va = split_train_val(clips, 0.1, seed=seed)
+        g_tr, g_va = {source_group(c.name) for c in tr}, {source_group(c.name) for c in va}
+        assert g_va and not g_tr & g_va, "a group on both sides"
+        assert {g.split(":")[0] for g in g_va} == {"bandai-namco", "cmu"}, "every source family is validated"
+        assert 0.08 <= len(va) / len(clips) <= 0.25
 
 
 @pytest.fixture(scope="module")

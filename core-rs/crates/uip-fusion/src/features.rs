@@ -9,7 +9,7 @@
 //! |---|---|---|
 //! | [`ACC_OFFSET`] = 0 | 18 | accelerations, m/s^2, root frame: leaves `R_rootᵀ (a_i − a_root)`, pelvis `R_rootᵀ a_root` |
 //! | [`ORI_OFFSET`] = 18 | 54 | orientations as row-major 3×3: leaves `R_rootᵀ R_i`, pelvis `R_root` (global) |
-//! | [`DIST_OFFSET`] = 72 | 15 | pair distances divided by the head–pelvis distance |
+//! | [`DIST_OFFSET`] = 72 | 15 | pair distances divided by the wearer's head–pelvis normaliser |
 //!
 //! This is the PIP/TransPose input convention (accelerations not rescaled, as PIP and
 //! UIP do) plus UIP's normalised distances. `R_i` is the *segment* orientation in the
@@ -31,24 +31,26 @@ pub const MODEL_INPUT_LEN: usize = DIST_OFFSET + PAIR_COUNT;
 /// The root sensor of the body model.
 pub const ROOT: SensorId = SensorId::Pelvis;
 
-/// Pair whose distance normalises the others: head–pelvis is nearly rigid (the spine),
-/// so the normalised distances are body-size invariant.
+/// Pair whose T-pose length on the wearer's body normalises the distances: head–pelvis
+/// is nearly rigid (the spine), so the normalised distances are body-size invariant.
 #[must_use]
 pub fn normalising_pair() -> Pair {
     // Two distinct constants: cannot fail.
     Pair::new(SensorId::Head, SensorId::Pelvis).unwrap_or_else(|| unreachable!())
 }
 
-/// Head–pelvis distances below this (m) are implausible (the sensors are ~0.5–0.7 m
-/// apart on an adult) and are replaced by the fallback.
+/// Normalisers below this (m) are implausible (the sensors are ~0.5–0.7 m apart on an
+/// adult): the distances are then emitted as NaN, i.e. missing.
 pub const MIN_NORMALISER_M: f64 = 0.2;
 
 /// Builds one frame of model input.
 ///
 /// `ori_world[i]`: segment-to-world rotation of sensor i; `acc_world[i]`: its free
 /// acceleration (m/s^2, world); `distance_m`: the 15 (filtered) pair distances;
-/// `fallback_normaliser_m`: head–pelvis distance to use when the measured one is not
-/// finite or implausible (e.g. from body height).
+/// `normaliser_m`: the head–pelvis mount distance of the wearer's body in the T-pose
+/// (from the configured body height), the same for every frame of a session. A
+/// constant, not the frame's own filtered head–pelvis distance: dividing by a measured
+/// value would put that one pair's noise into all fifteen.
 ///
 /// Non-finite inputs propagate as NaN into the affected values only; callers check
 /// that the values are finite before running the model.
@@ -57,7 +59,7 @@ pub fn model_input(
     ori_world: &[DMat3; SENSOR_COUNT],
     acc_world: &[DVec3; SENSOR_COUNT],
     distance_m: &[f64; PAIR_COUNT],
-    fallback_normaliser_m: f64,
+    normaliser_m: f64,
 ) -> [f32; MODEL_INPUT_LEN] {
     let mut out = [0f32; MODEL_INPUT_LEN];
     let r = ROOT.index();
@@ -77,12 +79,7 @@ pub fn model_input(
             out[ORI_OFFSET + 9 * i + k] = *v as f32;
         }
     }
-    let measured = distance_m[normalising_pair().index()];
-    let norm = if measured.is_finite() && measured >= MIN_NORMALISER_M {
-        measured
-    } else {
-        fallback_normaliser_m
-    };
+    let norm = if normaliser_m.is_finite() && normaliser_m >= MIN_NORMALISER_M { normaliser_m } else { f64::NAN };
     for (k, d) in distance_m.iter().enumerate() {
         out[DIST_OFFSET + k] = (d / norm) as f32;
     }
@@ -111,8 +108,9 @@ mod tests {
                 assert!((a[k] - b[k]).abs() < 1e-5, "value {k}: {} vs {}", a[k], b[k]);
             }
         }
-        // Normalised head-pelvis distance is 1.
-        assert!((a[DIST_OFFSET + normalising_pair().index()] - 1.0).abs() < 1e-6);
+        // Every distance is divided by the normaliser, the head-pelvis one included.
+        let hp = normalising_pair().index();
+        assert!((a[DIST_OFFSET + hp] - (dist[hp] / 0.6) as f32).abs() < 1e-6);
     }
 
     #[test]
@@ -127,10 +125,22 @@ mod tests {
     }
 
     #[test]
-    fn implausible_normaliser_falls_back() {
+    fn one_noisy_pair_moves_only_its_own_value() {
         let mut dist = [0.5; 15];
-        dist[normalising_pair().index()] = f64::NAN;
-        let f = model_input(&[DMat3::IDENTITY; 6], &[DVec3::ZERO; 6], &dist, 0.5);
-        assert_eq!(f[DIST_OFFSET], 1.0);
+        let a = model_input(&[DMat3::IDENTITY; 6], &[DVec3::ZERO; 6], &dist, 0.55);
+        dist[normalising_pair().index()] += 0.05;
+        let b = model_input(&[DMat3::IDENTITY; 6], &[DVec3::ZERO; 6], &dist, 0.55);
+        for k in 0..PAIR_COUNT {
+            let moved = (a[DIST_OFFSET + k] - b[DIST_OFFSET + k]).abs() > 1e-7;
+            assert_eq!(moved, k == normalising_pair().index(), "pair {k}");
+        }
+    }
+
+    #[test]
+    fn implausible_normaliser_gives_missing_distances() {
+        for bad in [f64::NAN, 0.0, 0.1] {
+            let f = model_input(&[DMat3::IDENTITY; 6], &[DVec3::ZERO; 6], &[0.5; 15], bad);
+            assert!(f[DIST_OFFSET..].iter().all(|v| v.is_nan()), "normaliser {bad}");
+        }
     }
 }

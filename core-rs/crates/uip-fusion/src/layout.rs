@@ -149,7 +149,7 @@ const _: () = assert!(offset_of(&MODEL_INPUT_FIELDS, "dist_over_head_pelvis") ==
 /// One frame's values in [`FRAME_FIELDS`] order: the only place that flattens a
 /// [`Frame`], for wasm (as f32) and Python alike. The per-sensor flags are 1.0 or 0.0.
 #[must_use]
-pub fn frame_values(frame: &Frame, fallback_normaliser_m: f64) -> [f64; FRAME_STRIDE] {
+pub fn frame_values(frame: &Frame, normaliser_m: f64) -> [f64; FRAME_STRIDE] {
     let mut out = [0.0; FRAME_STRIDE];
     let mut at = 0;
     let mut put = |vals: &mut dyn Iterator<Item = f64>| {
@@ -159,7 +159,7 @@ pub fn frame_values(frame: &Frame, fallback_normaliser_m: f64) -> [f64; FRAME_ST
         }
     };
     put(&mut core::iter::once(frame.time_s));
-    put(&mut frame.model_input(fallback_normaliser_m).into_iter().map(f64::from));
+    put(&mut frame.model_input(normaliser_m).into_iter().map(f64::from));
     put(&mut frame.ori_world.iter().flat_map(|q| [q.w, q.x, q.y, q.z]));
     put(&mut frame.acc_world.iter().flat_map(|a| a.to_array()));
     put(&mut frame.distance_m.into_iter());

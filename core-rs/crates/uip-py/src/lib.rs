@@ -138,8 +138,8 @@ impl Pipeline {
         use uip_fusion::layout::{frame_values, FRAME_FIELDS, FRAME_STRIDE};
         let frames = std::mem::take(&mut self.frames);
         let n = frames.len();
-        let fallback = self.inner.normaliser_fallback_m();
-        let flat: Vec<f64> = frames.iter().flat_map(|f| frame_values(f, fallback)).collect();
+        let normaliser = self.inner.distance_normaliser_m();
+        let flat: Vec<f64> = frames.iter().flat_map(|f| frame_values(f, normaliser)).collect();
         let all = Array2::from_shape_vec((n, FRAME_STRIDE), flat).map_err(|e| PyValueError::new_err(e.to_string()))?;
         let d = pyo3::types::PyDict::new(py);
         let mut at = 0;
@@ -171,6 +171,14 @@ impl Pipeline {
     fn stats(&self, py: Python<'_>, host_time_s: f64) -> PyResult<Py<PyAny>> {
         let text = uip_fusion::report::stats_json(&self.inner.stats(host_time_s));
         Ok(py.import("json")?.call_method1("loads", (text,))?.unbind())
+    }
+
+    /// What every distance of `model_input` is divided by, m: the T-pose head–pelvis mount
+    /// distance of the canonical body at `body_height_m`. Training divides its position
+    /// targets by the same value, so inputs and targets share one unit.
+    #[getter]
+    fn distance_normaliser_m(&self) -> f64 {
+        self.inner.distance_normaliser_m()
     }
 }
 
@@ -341,9 +349,10 @@ fn forward_kinematics<'py>(py: Python<'py>, motion: &Motion, height_m: f64) -> P
 /// truth per 60 Hz frame: `time_s` (F,), `clip_frame` (F,) (-1 in the prefix),
 /// `distance_m` (F, 15), `occluded_fraction` (F, 15), `sensor_pos_world` (F, 6, 3),
 /// `free_acc_world` (F, 6, 3). `uwb`: "timestamps" (default) or "distances";
-/// `noise_free` turns every error source off.
+/// `noise_free` turns every error source off. `tpose_heading_rad`: the T-pose's heading
+/// about +y; the pipeline's world is the motion's turned by minus it.
 #[pyfunction]
-#[pyo3(signature = (motion, height_m, seed, uwb="timestamps", noise_free=false, prefix=true, uwb_noise_scale=1.0))]
+#[pyo3(signature = (motion, height_m, seed, uwb="timestamps", noise_free=false, prefix=true, uwb_noise_scale=1.0, uwb_nlos_bias_per_fraction_m=0.0))]
 #[allow(clippy::too_many_arguments)]
 fn simulate<'py>(
     py: Python<'py>,
@@ -354,6 +363,7 @@ fn simulate<'py>(
     noise_free: bool,
     prefix: bool,
     uwb_noise_scale: f64,
+    uwb_nlos_bias_per_fraction_m: f64,
 ) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
     use numpy::ndarray::{Array1, Array3};
     let body = body_at(height_m)?;
@@ -369,6 +379,13 @@ fn simulate<'py>(
     // Eq. 11's σ0 / σ1 scaled, as in the paper's Fig. 9 robustness sweep.
     config.uwb_sigma_los_m *= uwb_noise_scale;
     config.uwb_sigma_nlos_m *= uwb_noise_scale;
+    // The NLOS-bias variant (a robustness row): Eq. 11 itself is zero-mean.
+    if !(uwb_nlos_bias_per_fraction_m.is_finite() && uwb_nlos_bias_per_fraction_m >= 0.0) {
+        return Err(PyValueError::new_err("uwb_nlos_bias_per_fraction_m must be >= 0"));
+    }
+    if !noise_free {
+        config.uwb_nlos_bias_per_fraction_m = uwb_nlos_bias_per_fraction_m;
+    }
     if prefix && config.calibration_prefix.is_none() {
         config.calibration_prefix = Some(uip_sim::CalibrationPrefix::default());
     } else if !prefix {
@@ -395,6 +412,7 @@ fn simulate<'py>(
     d.set_item("links", links)?;
     d.set_item("prefix_s", t.prefix.duration_s)?;
     d.set_item("still_s", t.prefix.still_s)?;
+    d.set_item("tpose_heading_rad", t.prefix.heading_rad)?;
     d.set_item("time_s", Array1::from_iter(t.frames.iter().map(|f| f.time_s)).into_pyarray(py))?;
     d.set_item("clip_frame", Array1::from_iter(t.frames.iter().map(|f| f.clip_frame.map_or(-1i64, |c| c as i64))).into_pyarray(py))?;
     let pairs = |g: &dyn Fn(&uip_sim::FrameTruth) -> [f64; 15]| Array2::from_shape_vec((n, 15), t.frames.iter().flat_map(g).collect::<Vec<f64>>());

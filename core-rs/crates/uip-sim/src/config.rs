@@ -5,6 +5,11 @@ use uip_proto::{AccelRange, GyroRange, SensorId};
 
 use crate::SimError;
 
+/// NLOS range bias per unit occluded fraction of the harsher UWB variant, metres (an
+/// assumption, not a measurement: 2 cm at the occlusion threshold, 10 cm through the
+/// body). Set [`SimConfig::uwb_nlos_bias_per_fraction_m`] to it for that variant.
+pub const NLOS_BIAS_VARIANT_M: f64 = 0.10;
+
 const DEG: f64 = core::f64::consts::PI / 180.0;
 /// Standard gravity used to convert datasheet `g` figures to m/s^2.
 const G0: f64 = uip_proto::STANDARD_GRAVITY_MPS2;
@@ -128,8 +133,9 @@ pub struct SimConfig {
     /// Occluded fraction from which a link counts as occluded. Default 0.2 (Eq. 11).
     pub uwb_nlos_threshold: f64,
     /// Positive range bias of an occluded link per unit occluded fraction, metres: a
-    /// link with fraction `c >= threshold` reads `c` × this too long. Default 0.10 m
-    /// (assumed: 2 cm at the threshold, 10 cm through the body).
+    /// link with fraction `c >= threshold` reads `c` × this too long. Default 0: the
+    /// paper's measured model (Eq. 11) is zero-mean. [`NLOS_BIAS_VARIANT_M`] is the
+    /// harsher variant the robustness rows and filter tests use.
     pub uwb_nlos_bias_per_fraction_m: f64,
     /// Probability that a node misses a frame on a line-of-sight link. Default 0.01.
     pub uwb_rx_loss_los: f64,
@@ -189,7 +195,7 @@ impl Default for SimConfig {
             uwb_sigma_los_m: 0.051,
             uwb_sigma_nlos_m: 0.083,
             uwb_nlos_threshold: 0.2,
-            uwb_nlos_bias_per_fraction_m: 0.10,
+            uwb_nlos_bias_per_fraction_m: 0.0,
             uwb_rx_loss_los: 0.01,
             uwb_rx_loss_nlos: 0.05,
             occlusion_resolution_m: 0.02,

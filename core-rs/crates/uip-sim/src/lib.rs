@@ -36,7 +36,7 @@ mod truth;
 mod uwb;
 
 pub use clock::NodeClocks;
-pub use config::{CalibrationPrefix, SimConfig, Transport, UwbOutput};
+pub use config::{CalibrationPrefix, SimConfig, Transport, UwbOutput, NLOS_BIAS_VARIANT_M};
 pub use error::SimError;
 pub use imu::ImuSampleTruth;
 pub use kinematics::MountTruth;
@@ -44,7 +44,7 @@ pub use transport::Notification;
 pub use truth::{FrameTruth, NodeTruth, PrefixTruth, Truth};
 pub use uwb::UwbExchangeTruth;
 
-use uip_body::{Body, Pose};
+use uip_body::{Body, Joint, Pose};
 use uip_proto::{Pair, SensorId, PAIR_COUNT, SENSOR_COUNT};
 
 use crate::rng::Stream;
@@ -182,6 +182,7 @@ pub fn simulate(body: &Body, poses: &[Pose], fps: f64, config: &SimConfig, seed:
             frames: prefix_frames,
             duration_s: prefix_frames as f64 / fps,
             still_s: still as f64 / fps,
+            heading_rad: prefix::heading_rad(poses[0].local_rotations[Joint::Pelvis.index()].normalize()),
         },
         frames,
         imu: samples.map(|v| v.into_iter().map(|s| s.truth).collect()),

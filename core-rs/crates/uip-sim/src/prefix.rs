@@ -15,12 +15,17 @@ pub(crate) fn prefix_frames(prefix: &CalibrationPrefix, fps: f64) -> (usize, usi
 /// Heading-only part of a pelvis orientation: the rotation about world +y that turns
 /// the rest facing direction (+z) to the horizontal projection of the pelvis's +z.
 fn heading(q: DQuat) -> DQuat {
+    DQuat::from_rotation_y(heading_rad(q))
+}
+
+/// The angle of [`heading`] about world +y, radians (0 lying face up or down: no
+/// heading to keep).
+pub(crate) fn heading_rad(q: DQuat) -> f64 {
     let f = q * DVec3::Z;
     if f.x.hypot(f.z) < 1e-6 {
-        // Lying face up/down: no heading to keep.
-        return DQuat::IDENTITY;
+        return 0.0;
     }
-    DQuat::from_rotation_y(f.x.atan2(f.z))
+    f.x.atan2(f.z)
 }
 
 /// Quintic ease 0→1 with zero first and second derivative at both ends.

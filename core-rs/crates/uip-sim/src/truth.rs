@@ -39,6 +39,10 @@ pub struct PrefixTruth {
     pub duration_s: f64,
     /// The motionless window is `[0, still_s)`.
     pub still_s: f64,
+    /// Heading of the T-pose (the clip's first pelvis heading) about world +y, radians:
+    /// the T-pose calibration makes that facing the capture's +z, so the pipeline's world
+    /// is the motion's world turned by `-heading_rad` about +y.
+    pub heading_rad: f64,
 }
 
 /// Per-node session parameters drawn from the seed.

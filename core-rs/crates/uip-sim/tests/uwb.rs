@@ -8,7 +8,7 @@ use std::collections::HashMap;
 use support::*;
 use uip_proto::twr::{DsTwrExchange, DwTimestamp};
 use uip_proto::{Pair, SensorId, UwbTimestamps};
-use uip_sim::{simulate, SimConfig, Simulation, Transport, UwbExchangeTruth, UwbOutput};
+use uip_sim::{simulate, SimConfig, Simulation, Transport, UwbExchangeTruth, UwbOutput, NLOS_BIAS_VARIANT_M};
 
 fn pair(a: SensorId, b: SensorId) -> Pair {
     Pair::new(a, b).unwrap()
@@ -144,6 +144,7 @@ fn check_sigma(label: &str, res: &[(UwbExchangeTruth, f64)], config: &SimConfig)
 fn node_solved_ranges_have_the_eq11_sigma_per_occlusion_state() {
     let mut c = SimConfig::default();
     c.calibration_prefix = None;
+    c.uwb_nlos_bias_per_fraction_m = NLOS_BIAS_VARIANT_M; // the variant: its bias must show
     c.uwb_output = UwbOutput::Distances;
     let mut res = Vec::new();
     for sim in static_sessions(&c, 120.0) {

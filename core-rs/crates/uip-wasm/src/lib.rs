@@ -134,11 +134,11 @@ impl Pipeline {
     }
 
     fn collect(&mut self) {
-        let fallback = self.inner.normaliser_fallback_m();
+        let normaliser = self.inner.distance_normaliser_m();
         for f in self.inner.take_frames() {
             // f32 for the worker: time loses sub-ms precision over hours, which only
             // ordering and plots see; the pipeline keeps its clock in f64.
-            self.out.extend(uip_fusion::layout::frame_values(&f, fallback).map(|v| v as f32));
+            self.out.extend(uip_fusion::layout::frame_values(&f, normaliser).map(|v| v as f32));
         }
     }
 

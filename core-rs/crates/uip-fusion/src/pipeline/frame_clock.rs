@@ -35,13 +35,13 @@ pub struct Frame {
 impl Frame {
     /// The model's input for this frame (see [`crate::features`]).
     #[must_use]
-    pub fn model_input(&self, fallback_normaliser_m: f64) -> [f32; MODEL_INPUT_LEN] {
+    pub fn model_input(&self, normaliser_m: f64) -> [f32; MODEL_INPUT_LEN] {
         let ori = self.ori_world.map(glam::DMat3::from_quat);
         let dist = core::array::from_fn(|k| {
             let d = self.distance_m[k];
             if d.is_finite() { d } else { self.raw_distance_m[k] }
         });
-        features::model_input(&ori, &self.acc_world, &dist, fallback_normaliser_m)
+        features::model_input(&ori, &self.acc_world, &dist, normaliser_m)
     }
 }
 

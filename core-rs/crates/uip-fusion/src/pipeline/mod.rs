@@ -168,11 +168,11 @@ impl Pipeline {
         })
     }
 
-    /// Head–pelvis mount distance of the canonical body at the configured height, m: the
-    /// distance normaliser until the pair filter has a measurement
-    /// ([`Frame::model_input`]).
+    /// Head–pelvis mount distance of the canonical body in the T-pose at the configured
+    /// height, m: what every distance of the model input is divided by
+    /// ([`Frame::model_input`], [`crate::features::model_input`]).
     #[must_use]
-    pub fn normaliser_fallback_m(&self) -> f64 {
+    pub fn distance_normaliser_m(&self) -> f64 {
         (self.tpose_mounts_m[SensorId::Head.index()] - self.tpose_mounts_m[SensorId::Pelvis.index()]).length()
     }
 
