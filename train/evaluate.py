@@ -47,10 +47,11 @@ from typing import Callable
 import numpy as np
 
 from train.body.skeleton import load_body
-from train.layout import DIST, FPS, HEAD_PELVIS_PAIR, IGNORED_JOINTS, N_SENSORS
+from train.layout import DIST, FPS, IGNORED_JOINTS, N_SENSORS
 from train.metrics import per_frame_pose_errors, translation_errors
 from train.rotations import quat_wxyz_to_rotmat
-from train.shards import EVAL_KEYS, LIMB_NODES, Clip, drop_node_distances, heading_error, load_split
+from train.shards import (EVAL_KEYS, LIMB_NODES, NLOS_THRESHOLD, Clip, drop_node_distances, heading_error, load_split,
+                          source_content, source_group, split_train_val)
 
 REPO = Path(__file__).resolve().parents[1]
 KINDS = ("uip", "imu_only", "no_gcn")
@@ -103,18 +104,25 @@ def robustness_inputs(clips: list[Clip], seed: int = 0) -> dict[str, list[np.nda
     return sets
 
 
-def distance_error_cm(clips: list[Clip]) -> dict[str, float]:
+def distance_error_cm(clips: list[Clip]) -> dict:
     """How far the distances the models read are from the truth, in cm: the normalised
     input scaled back by its normaliser, against the true sensor distances (missing
-    distances left out)."""
-    errs = []
+    distances left out), over all pairs and frames, and split by line of sight (the
+    pair's occluded fraction below / at or above Eq. 11's threshold)."""
+    errs, nlos = [], []
     for c in clips:
         true = c.data["distance_true_m"].astype(np.float64)
         read = c.data["model_input"][:, DIST].astype(np.float64) * c.data["distance_normaliser_m"][:, None]
         e = 100.0 * (read - true)
-        errs.append(e[np.isfinite(e)])
-    e = np.concatenate(errs)
-    return {"mean_abs": float(np.abs(e).mean()), "rmse": float(np.sqrt((e ** 2).mean())), "mean": float(e.mean())}
+        ok = np.isfinite(e)
+        errs.append(e[ok])
+        nlos.append(c.data["occluded_fraction"][ok] >= NLOS_THRESHOLD)
+    e, occluded = np.concatenate(errs), np.concatenate(nlos)
+
+    def stats(v):
+        return {"mean_abs": float(np.abs(v).mean()), "rmse": float(np.sqrt((v ** 2).mean())), "mean": float(v.mean()),
+                "n": int(len(v))} if len(v) else None
+    return {**stats(e), "los": stats(e[~occluded]), "nlos": stats(e[occluded])}
 
 
 # --- predictors --------------------------------------------------------------------------------
@@ -199,11 +207,28 @@ def evaluate(predict: Predictor, clips: list[Clip], inputs: list[np.ndarray] | N
     res = summary(per_clip)
     # Per clip: each figure's sum and count, so that paired comparisons can resample clips
     # (train.report's intervals) and reproduce the frame-weighted means exactly.
-    res["per_clip"] = [{k: [float(e[k].sum()), int(len(e[k]))] for k in PAIRED} for _, e in per_clip]
+    res["per_clip"] = [{"name": clip.name, **{k: [float(e[k].sum()), int(len(e[k]))] for k in PAIRED}}
+                       for clip, (_, e) in zip(clips, per_clip)]
+    res["groups"] = group_figures(res["per_clip"])
     for name, group in (("acc_le_1", [p for p in per_clip if p[0] <= SLOW_ACC]), ("acc_gt_1", [p for p in per_clip if p[0] > SLOW_ACC])):
         s = summary(group)
         res[name] = {k: v for k, v in s.items() if not k.startswith("trans_err")}
     return res
+
+
+def group_figures(per_clip: list[dict]) -> dict:
+    """Frame-weighted SIP and position error per source content (`shards.source_content`:
+    a Bandai content type over its styles, a CMU subject), so a reader sees where a model
+    is good and where not."""
+    acc: dict[str, dict] = {}
+    for pc in per_clip:
+        g = acc.setdefault(source_content(source_group(pc["name"])), {"clips": 0, **{k: [0.0, 0] for k in PAIRED}})
+        g["clips"] += 1
+        for k in PAIRED:
+            g[k][0] += pc[k][0]
+            g[k][1] += pc[k][1]
+    return {name: {"clips": g["clips"], "frames": g["pos_err_cm"][1],
+                   **{k: g[k][0] / g[k][1] if g[k][1] else None for k in PAIRED}} for name, g in sorted(acc.items())}
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -216,6 +241,8 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--robustness", action="store_true", help="also the perturbations (distance noise, dropped rounds, missing node, heading drift)")
     ap.add_argument("--frontier", help="comma-separated output low-pass factors: each model's SIP error, position "
                     "error and jitter with each instead of its own (train/smoothing.py), under res['frontier']")
+    ap.add_argument("--validation", action="store_true", help="the validation clips of the first model's training "
+                    "(its data_dir, val_fraction and seed) instead of --shards")
     ap.add_argument("--max-clips", type=int, default=0, help="first N clips only (quick looks; 0: all)")
     ap.add_argument("--json", type=Path, help="write the results here")
     ap.add_argument("--threads", type=int, default=1, help="torch CPU threads (1: see TrainConfig.threads)")
@@ -228,7 +255,14 @@ def main(argv: list[str] | None = None) -> dict:
         a.models = ",".join(k for k in KINDS if not a.model or (a.model / f"{k}.onnx").is_file())
         if not a.models:
             raise SystemExit(f"{a.model}: no exported model ({', '.join(k + '.onnx' for k in KINDS)})")
-    clips = load_split(a.shards, EVAL_KEYS)
+    if a.validation:
+        if a.model:
+            raise SystemExit("--validation reads the training config of a checkpoint: use --runs")
+        cfg = load_checkpoint(a.runs / a.models.split(",")[0])["config"]
+        a.shards = REPO / cfg["data_dir"]
+        clips = split_train_val(load_split(a.shards, EVAL_KEYS), cfg["val_fraction"], cfg["seed"])[1]
+    else:
+        clips = load_split(a.shards, EVAL_KEYS)
     clips = clips[:a.max_clips] if a.max_clips else clips
     robust = robustness_inputs(clips) if a.robustness else {}
     body = load_body()

@@ -155,9 +155,12 @@ def render(res: dict, onnx: dict | None, runs: Path, out_path: Path, stage1: Pat
                 f"{gt['acc_le_1']['jitter_gt_km_s3']:.3f} on the slow clips and {gt['acc_gt_1']['jitter_gt_km_s3']:.3f} on the fast ones.", ""]
     if "distance_error_cm" in res:
         d = res["distance_error_cm"]
-        out += [f"The distances the models read (the normalised input × the true head–pelvis distance, against the true "
-                f"sensor distances, all pairs and frames): mean |error| {d['mean_abs']:.1f} cm, RMSE {d['rmse']:.1f} cm, "
-                f"mean {d['mean']:+.1f} cm.", ""]
+        out += [f"The distances the models read (the pipeline's filtered distances: the normalised input × its "
+                f"normaliser, against the true sensor distances, all pairs and frames): mean |error| {d['mean_abs']:.1f} cm, "
+                f"RMSE {d['rmse']:.1f} cm, mean {d['mean']:+.1f} cm"
+                + "".join(f"; {label} {d[k]['rmse']:.1f} cm RMSE, mean {d[k]['mean']:+.1f} cm ({100 * d[k]['n'] / d['n']:.0f} % of pair-frames)"
+                          for k, label in (("los", "in line of sight"), ("nlos", "occluded")) if d.get(k))
+                + ".", ""]
     out += ["## Split by the clip's mean acceleration", "", "Mean |a| ≤ 1 m/s² (slow):", ""] + table(models, "acc_le_1", False)
     out += ["", "Mean |a| > 1 m/s² (fast):", ""] + table(models, "acc_gt_1", False) + [""]
 

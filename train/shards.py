@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from train.layout import (ACC, DIST, FPS, HEAD_PELVIS_PAIR, INPUT_DIM, N_PAIRS, N_SENSORS, ORI, PAIRS_OF_SENSOR,
+from train.layout import (ACC, DIST, FPS, INPUT_DIM, N_PAIRS, N_SENSORS, ORI, PAIRS_OF_SENSOR,
                           REDUCED_JOINTS, ROOT_SENSOR, SENSORS)
 from train.rotations import quat_wxyz_to_rotmat
 
@@ -27,7 +27,8 @@ SHAPES = {
 }
 TRAIN_KEYS = ("model_input", "leaf_pos_root", "pose_local_wxyz", "contact", "root_vel_root", "distance_true_m",
               "distance_normaliser_m")
-EVAL_KEYS = TRAIN_KEYS + ("root_trans", "acc_mag")
+EVAL_KEYS = TRAIN_KEYS + ("root_trans", "acc_mag", "occluded_fraction")
+NLOS_THRESHOLD = 0.2  # occluded fraction from which a pair counts as out of line of sight (Eq. 11, uip-sim)
 LIMB_NODES = tuple(SENSORS.index(s) for s in ("lw", "rw", "lk", "rk"))  # nodes whose distances may go missing
 
 

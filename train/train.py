@@ -100,6 +100,8 @@ class TrainConfig:
     geo_steps: int = 0  # UIP: multilateration steps from the LSTM's estimate, the GCN's prior (model.Multilateration)
     geo_prior_weight: float = 0.3  # ... the estimate's initial weight against the distances
     gate_window: int = 15  # frames of past |a| for the fusion gate
+    acc_low: float = 2.0  # m/s^2: at or below, UIP's leaf positions come from the distance branch only (Eq. 8)
+    acc_high: float = 8.0  # m/s^2: at or above, from the LSTM only
     # --- loss ------------------------------------------------------------------------------
     dist_lambda: float = 0.01  # lambda of the distance-aware loss (paper Eq. 9)
     pos_l2: float = 0.0  # extra L2 on the branch positions; 0 = the paper's Eq. 9 alone

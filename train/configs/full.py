@@ -14,6 +14,7 @@ epochs = 12  # ~1 pass over ~0.8 M frames each when the machine is free; fewer, 
 lr_decay_epochs = 4  # x0.33 at epochs 4 and 8 (the paper's 20 epochs scaled to this budget)
 time_budget_min = 55
 heading_prob = 0.5  # half the windows: nodes' headings off by up to 15 deg, drifting up to 0.5 deg/s (train.py)
+balance_contents = True  # each content's share of the windows capped at the median content's (shards.content_shares)
 pos_l2 = 1.0  # L2 on the branch positions beside Eq. 9: its cosine fixes only their direction, and lambda * L1 of
 # the distances was too weak a scale signal for the per-frame GCN in this budget (fused leaf error 0.30 against the
 # LSTM-only models' 0.13 head-pelvis units after 475 steps, 2026-12-19)

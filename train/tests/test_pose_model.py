@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from train.layout import ACC, DIST, N_REDUCED, PAIRS, PAIRS_OF_SENSOR
-from train.model import (DAGCN, ModelConfig, UIPModel, distance_aware_loss, accumulated_velocity_loss,
+from train.model import (DAGCN, ModelConfig, Multilateration, UIPModel, distance_aware_loss, accumulated_velocity_loss,
                          distance_pull, edge_inputs, pairwise_distances, rot6d_to_rotmat, rotmat_to_quat_wxyz,
                          split_input, warm_start)
 from train.rotations import axis_angle_to_rotmat, rotmat_to_quat_wxyz as np_rotmat_to_quat
@@ -195,6 +195,30 @@ def test_gcn_prior_streams_like_the_sequence_and_reads_the_lstm_estimate(clip):
     out, _ = model(x)
     out["p_gcn"].sum().backward()
     assert all(q.grad is None or q.grad.abs().max() == 0 for q in model.pos_lstm.parameters())
+
+
+def test_multilateration_fits_the_estimate_to_the_distances(clip):
+    """From a noisy estimate, the fitted leaves match exact distances and sit closer to the
+    truth (the distances fix the shape, not its rotation about the pelvis, which stays the
+    estimate's); a missing node's distances (NaN) leave finite positions; UIP with it
+    streams like the sequence."""
+    gen = torch.Generator().manual_seed(0)
+    true = torch.tensor(clip["leaf_pos_root"][None] / clip["distance_normaliser_m"][None, :, None, None])
+    dist = pairwise_distances(true)
+    noisy = true + 0.1 * torch.randn(true.shape, generator=gen, dtype=true.dtype)
+    geo = Multilateration(ModelConfig(geo_steps=20, geo_prior_weight=0.05)).double()
+    with torch.no_grad():
+        fitted = geo(noisy, dist)
+        assert (pairwise_distances(fitted) - dist).abs().mean() < 0.1 * (pairwise_distances(noisy) - dist).abs().mean()
+        assert (fitted - true).norm(dim=-1).mean() < 0.6 * (noisy - true).norm(dim=-1).mean()
+        d = dist.clone()
+        d[..., list(PAIRS_OF_SENSOR[1])] = float("nan")
+        assert torch.isfinite(geo(noisy, d)).all()
+    model = tiny_model("uip", gcn_prior=True, geo_steps=5).double()
+    x = as_input(clip, 40).double()
+    seq, _, frames, _ = sequence_and_stream(model, x)
+    assert torch.allclose(seq["rot_local"], torch.cat([f["rot_local"] for f in frames], 1), atol=1e-10)
+    assert seq["p_geo"] is not None and not torch.allclose(seq["p_geo"], seq["p_lstm"])
 
 
 def test_smoothed_correction_streams_like_the_sequence_and_is_the_causal_weighted_mean(clip):

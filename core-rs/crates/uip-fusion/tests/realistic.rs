@@ -250,6 +250,21 @@ fn cfg(f: &dyn Fn(&mut uip_fusion::pair_ekf::PairEkfConfig)) -> uip_fusion::pair
 /// The settings `ekf_sweep` compares (edit while tuning).
 fn ekf_variants() -> Vec<EkfVariant> {
     let mut v = vec![("default".to_string(), cfg(&|_| {}))];
+    for prior in [1.5, 2.0, 3.0] {
+        v.push((format!("no acc bias, velocity prior {prior}"), cfg(&|c| { c.acceleration_bias = None; c.velocity_prior_std_mps = Some(prior); })));
+    }
+    v.push(("no acc bias, acc std 0.3".into(), cfg(&|c| { c.acceleration_bias = None; c.noise_i.acc_std_mps2 = 0.3; c.noise_j.acc_std_mps2 = 0.3; })));
+    v.push(("no acc bias, acc std 1.0".into(), cfg(&|c| { c.acceleration_bias = None; c.noise_i.acc_std_mps2 = 1.0; c.noise_j.acc_std_mps2 = 1.0; })));
+    for acc in [0.2, 0.3, 0.4] {
+        v.push((format!("acc std {acc}"), cfg(&|c| { c.noise_i.acc_std_mps2 = acc; c.noise_j.acc_std_mps2 = acc; })));
+    }
+    for deg in [0.75f64, 1.0] {
+        v.push((format!("orientation std {deg} deg"), cfg(&|c| { c.noise_i.orientation_std_rad = deg.to_radians(); c.noise_j.orientation_std_rad = deg.to_radians(); })));
+    }
+    v.push(("acc 0.3, orientation 1 deg".into(), cfg(&|c| {
+        c.noise_i.acc_std_mps2 = 0.3; c.noise_j.acc_std_mps2 = 0.3;
+        c.noise_i.orientation_std_rad = 1f64.to_radians(); c.noise_j.orientation_std_rad = 1f64.to_radians();
+    })));
     v.push(("no disagreement test".into(), cfg(&|c| c.disagreement = None)));
     for gate in [12.0, 25.0] {
         v.push((format!("gate {gate}"), cfg(&|c| c.gate_nis = gate)));
