@@ -241,6 +241,8 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--robustness", action="store_true", help="also the perturbations (distance noise, dropped rounds, missing node, heading drift)")
     ap.add_argument("--frontier", help="comma-separated output low-pass factors: each model's SIP error, position "
                     "error and jitter with each instead of its own (train/smoothing.py), under res['frontier']")
+    ap.add_argument("--variant", action="append", default=[], metavar="NAME=DIR",
+                    help="also a robustness row from builder-perturbed shards (e.g. nlos_bias=train/data/test-nlos_bias-0.1)")
     ap.add_argument("--validation", action="store_true", help="the validation clips of the first model's training "
                     "(its data_dir, val_fraction and seed) instead of --shards")
     ap.add_argument("--max-clips", type=int, default=0, help="first N clips only (quick looks; 0: all)")
@@ -265,6 +267,12 @@ def main(argv: list[str] | None = None) -> dict:
         clips = load_split(a.shards, EVAL_KEYS)
     clips = clips[:a.max_clips] if a.max_clips else clips
     robust = robustness_inputs(clips) if a.robustness else {}
+    variants = {}
+    for spec in a.variant:
+        name, _, path = spec.partition("=")
+        if not path:
+            raise SystemExit(f"--variant {spec!r}: expected NAME=SHARD_DIR")
+        variants[name] = load_split(Path(path), EVAL_KEYS)
     body = load_body()
     results = {"models": {}, "shards": str(a.shards), "clips": len(clips),
                "source": str(a.model or a.runs), "runner": "onnxruntime, streaming" if a.model else "pytorch, sequence",
@@ -275,10 +283,14 @@ def main(argv: list[str] | None = None) -> dict:
         predict = onnx_predictor(a.model / f"{kind}.onnx") if a.model else checkpoint_predictor(ck)
         res = evaluate(predict, clips, body=body)
         res["pose_smoothing"] = predict.pose_smoothing  # the output low-pass these figures are with
-        if robust:
-            res["robustness"] = {name: {k: v for k, v in evaluate(predict, clips, inp, body).items()
-                                        if not k.startswith("acc_") and k != "per_clip"}
+        if robust or variants:
+            # Per-clip figures are kept for the distance-noise rows: the targets compare those pairwise.
+            keep = lambda name, k: not (k.startswith("acc_") or k == "groups" or  # noqa: E731
+                                        (k == "per_clip" and name not in ("noise_x0", "noise_x1")))
+            res["robustness"] = {name: {k: v for k, v in evaluate(predict, clips, inp, body).items() if keep(name, k)}
                                  for name, inp in robust.items()}
+            for name, vclips in variants.items():  # builder-perturbed shards: their own inputs and truth
+                res["robustness"][name] = {k: v for k, v in evaluate(predict, vclips, body=body).items() if keep(name, k)}
         if a.frontier and not a.model:
             res["frontier"] = {}
             for alpha in (float(v) for v in a.frontier.split(",")):

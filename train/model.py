@@ -425,8 +425,10 @@ class UIPModel(nn.Module):
         dtype = self.decoder.out.weight.dtype
         return {k: torch.zeros(s, device=device, dtype=dtype) for k, s in self.state_spec(batch).items()}
 
-    def forward(self, x: torch.Tensor, state: dict[str, torch.Tensor] | None = None):
-        """x: (B, T, 87) model input. Returns (outputs dict, new state dict)."""
+    def forward(self, x: torch.Tensor, state: dict[str, torch.Tensor] | None = None, decoder_input=None):
+        """x: (B, T, 87) model input. Returns (outputs dict, new state dict).
+        `decoder_input`, training only: a function of the fused leaf estimate (B, T, 5, 3)
+        giving what the decoder reads instead (`perturbed_truth`)."""
         b, t, _ = x.shape
         assert x.shape[-1] == 87, f"model input has {x.shape[-1]} values per frame, expected 87"
         s = self.initial_state(b, x.device) if state is None else state
@@ -456,7 +458,8 @@ class UIPModel(nn.Module):
 
         # Kinematics decoder. Positions are detached: each module learns from its own loss
         # (the paper trains the modules separately) yet sees the branch's real errors.
-        dec_in = [out["p_fused"].detach().reshape(b, t, -1), imu] + ([e_pairs] if self.decoder_distances else [])
+        dec_pos = out["p_fused"] if decoder_input is None else decoder_input(out["p_fused"].detach())
+        dec_in = [dec_pos.detach().reshape(b, t, -1), imu] + ([e_pairs] if self.decoder_distances else [])
         y, new["dec_h"], new["dec_c"] = self.decoder(torch.cat(dec_in, -1), s["dec_h"], s["dec_c"])
         rot_reduced = rot6d_to_rotmat(y[..., :6 * N_REDUCED].reshape(b, t, N_REDUCED, 6))  # (B, T, 15, 3, 3)
         if self.pose_smoother is not None:  # low-pass the rotations' orthonormal first two columns
@@ -480,6 +483,21 @@ class UIPModel(nn.Module):
         out.update(rot_reduced=rot_reduced, rot_local=rot_local, vel_root=vel_root, contact_logit=contact_logit,
                    contact_prob=contact_prob, root_delta=delta, root_pos=root_pos)
         return out, {k: new[k] for k in self.state_spec(b)}
+
+
+def perturbed_truth(target: torch.Tensor, estimate: torch.Tensor, prob: float, noise: float) -> torch.Tensor:
+    """Leaf positions for the decoder in training: in a fraction `prob` of the windows the
+    true positions plus noise (a per-window offset and per-frame jitter, together of a
+    standard deviation drawn per window up to `noise`, per axis), else the branch's own
+    estimate. Trained on its upstream's estimates alone, which are a function of the same
+    IMU input it reads, the decoder learns to ignore them (true positions at validation
+    moved its SIP error by 0.2 %); positions that carry what the IMU does not, as
+    TransPose/PIP train their later stages, teach it that positions count."""
+    b = target.shape[0]
+    use = (torch.rand(b, 1, 1, 1, device=target.device) < prob).to(target.dtype)
+    sigma = noise * torch.rand(b, 1, 1, 1, device=target.device, dtype=target.dtype)
+    jitter = (torch.randn_like(target[:, :1]) + torch.randn_like(target)) * (0.5 ** 0.5)
+    return use * (target + sigma * jitter) + (1.0 - use) * estimate
 
 
 def warm_start(model: UIPModel, source: dict[str, torch.Tensor]) -> dict[str, list[str]]:

@@ -114,6 +114,103 @@ def smoothing_section(models: dict, runs: Path) -> list[str]:
     return out
 
 
+def targets_section(res: dict, u: dict, i: dict) -> list[str]:
+    """The issue's targets, each measured: UIP against IMU only with the true distances
+    (noise x0) and the simulated measured ones (x1, the shards' own), jitter without any
+    output low-pass, translation, and the filtered distances' error."""
+    def change(a, b, key, need):
+        if a is None or b is None or a.get(key) is None or b.get(key) is None:
+            return None
+        c = rel(a[key], b[key])
+        ci = paired_interval(a, b, key)
+        return [f"{c:+.2f} %", "—" if ci is None else f"{ci[0]:+.2f} … {ci[1]:+.2f} %", f"≤ {need:+.0f} %",
+                "yes" if c <= need else "no"]
+    rob_u, rob_i = u.get("robustness", {}), i.get("robustness", {})
+    rows = []
+    for label, a, b, key, need in (
+            ("SIP error, true distances (noise ×0)", rob_u.get("noise_x0"), rob_i.get("noise_x0"), "sip_err_deg", -12),
+            ("position error, true distances (noise ×0)", rob_u.get("noise_x0"), rob_i.get("noise_x0"), "pos_err_cm", -12),
+            ("SIP error, measured distances (noise ×1)", u, i, "sip_err_deg", -8),
+            ("position error, measured distances (noise ×1)", u, i, "pos_err_cm", -8)):
+        cells = change(a, b, key, need)
+        if cells:
+            rows.append(f"| {label} | " + " | ".join(cells) + " |")
+    f_u, f_i = u.get("frontier", {}).get("0.0"), i.get("frontier", {}).get("0.0")
+    if f_u and f_i:
+        cells = change(f_u, f_i, "jitter_km_s3", 0)
+        rows.append(f"| jitter without output low-pass, noise ×1 | {cells[0]} | {cells[1]} | ≤ IMU only's | {cells[3]} |")
+    for key, label, need in (("trans_err_2m_m", "UIP translation error, 2 m windows", 0.30),
+                             ("trans_err_5m_m", "UIP translation error, 5 m windows", 0.40)):
+        if u.get(key) is not None:
+            rows.append(f"| {label} | {u[key]:.3f} m | — | ≤ {need:.2f} m | {'yes' if u[key] <= need else 'no'} |")
+    d = res.get("distance_error_cm")
+    if d:
+        rows.append(f"| filtered distance RMSE (all pairs and frames) | {d['rmse']:.1f} cm | — | ≤ 4 cm | "
+                    f"{'yes' if d['rmse'] <= 4.0 else 'no'} |")
+    return ["## Against the targets", "",
+            "| target | UIP vs IMU only / figure | 95 % interval over resampled test clips | target | met |",
+            "|---|---|---|---|---|"] + rows + ["",
+            "The interval resamples the test clips with replacement, the same clips for both models, 2,000 times "
+            "(`report.paired_interval`): how far the change could move with another draw of clips like these. It "
+            "does not cover the training's own randomness, which stage 2 holds fixed (same start, windows and "
+            "dropout masks).", ""]
+
+
+def groups_section(models: dict, val: dict | None) -> list[str]:
+    """SIP and position error per source content (`evaluate.group_figures`), test and validation."""
+    out = []
+    kinds = [k for k in ("uip", "no_gcn", "imu_only") if k in models and "groups" in models[k]]
+    for title, ms in (("Test", models), ("Validation (held out of training by whole groups)", (val or {}).get("models", {}))):
+        ks = [k for k in kinds if k in ms and "groups" in ms[k]]
+        if not ks:
+            continue
+        groups = ms[ks[0]]["groups"]
+        out += [f"{title}, per source content: SIP error (°) / position error (cm):", "",
+                "| content | clips | frames | " + " | ".join(NAMES[k].split(" (")[0] for k in ks) + " |",
+                "|---" * (len(ks) + 3) + "|"]
+        for g, first in groups.items():
+            out.append(f"| {g} | {first['clips']} | {first['frames']:,} | " + " | ".join(
+                f"{ms[k]['groups'][g]['sip_err_deg']:.1f} / {ms[k]['groups'][g]['pos_err_cm']:.1f}" for k in ks) + " |")
+        out.append("")
+    return (["## Per source content", ""] + out) if out else []
+
+
+def noise_plot(models: dict, path: Path) -> bool:
+    """docs/images/pose-noise-gain.svg: UIP's SIP and position error change against IMU only
+    at each distance-noise scale (paper Fig. 9), from the robustness rows. A hand-written SVG:
+    two polylines need no plotting library in the test environment."""
+    u, i = models.get("uip", {}).get("robustness", {}), models.get("imu_only", {}).get("robustness", {})
+    ks = sorted(float(n[len("noise_x"):]) for n in u if n.startswith("noise_x") and n in i)
+    if len(ks) < 2:
+        return False
+    series = {key: [rel(u[f"noise_x{k:g}"][key], i[f"noise_x{k:g}"][key]) for k in ks] for key in ("sip_err_deg", "pos_err_cm")}
+    values = [0.0] + [x for v in series.values() for x in v]
+    lo, hi = 5 * (min(values) // 5), max(5.0, 5 * -(-max(values) // 5))
+    w, h, m = 480, 300, 50
+    sx = lambda k: m + (w - 2 * m) * k / ks[-1]  # noqa: E731
+    sy = lambda v: m + (h - 2 * m) * (hi - v) / (hi - lo)  # noqa: E731
+    parts = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" font-family="sans-serif" font-size="12">',
+             f'<rect width="{w}" height="{h}" fill="white"/>',
+             f'<line x1="{m}" y1="{sy(0):.1f}" x2="{w - m}" y2="{sy(0):.1f}" stroke="#888"/>',
+             f'<line x1="{m}" y1="{m}" x2="{m}" y2="{h - m}" stroke="#888"/>',
+             f'<text x="{w / 2}" y="{h - 12}" text-anchor="middle">distance noise scale K (× the simulated measured error)</text>',
+             f'<text x="14" y="{h / 2}" transform="rotate(-90 14 {h / 2})" text-anchor="middle">UIP vs IMU only (%)</text>']
+    for v in range(int(lo), int(hi) + 1, 5):
+        parts.append(f'<text x="{m - 6}" y="{sy(v) + 4:.1f}" text-anchor="end">{v:+d}</text>')
+    for k in ks:
+        parts.append(f'<text x="{sx(k):.1f}" y="{h - m + 16}" text-anchor="middle">{k:g}</text>')
+    for (key, label), color in zip((("sip_err_deg", "SIP error"), ("pos_err_cm", "position error")), ("#1f77b4", "#d62728")):
+        pts = " ".join(f"{sx(k):.1f},{sy(v):.1f}" for k, v in zip(ks, series[key]))
+        parts.append(f'<polyline points="{pts}" fill="none" stroke="{color}" stroke-width="2"/>')
+        parts += [f'<circle cx="{sx(k):.1f}" cy="{sy(v):.1f}" r="3" fill="{color}"/>' for k, v in zip(ks, series[key])]
+        y = m - 30 + (14 if key == "pos_err_cm" else 0)
+        parts.append(f'<text x="{w - m}" y="{y}" text-anchor="end" fill="{color}">{label}</text>')
+    parts.append("</svg>")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(parts) + "\n")
+    return True
+
+
 ANALYSIS_BEGIN, ANALYSIS_END = "<!-- analysis: written by hand, kept by train.report -->", "<!-- /analysis -->"
 
 
@@ -126,7 +223,7 @@ def previous_analysis(path: Path) -> str:
 
 
 def render(res: dict, onnx: dict | None, runs: Path, out_path: Path, stage1: Path | None = None,
-           scratch: dict | None = None) -> str:
+           scratch: dict | None = None, val: dict | None = None) -> str:
     models = res["models"]
     out = ["# Pose model results", "",
            "Test split of `../shared/data/mocap` (`splits.json`: Bandai Namco dataset-1 and the CMU ASF/AMC subjects 01-03, "
@@ -163,22 +260,11 @@ def render(res: dict, onnx: dict | None, runs: Path, out_path: Path, stage1: Pat
                 + ".", ""]
     out += ["## Split by the clip's mean acceleration", "", "Mean |a| ≤ 1 m/s² (slow):", ""] + table(models, "acc_le_1", False)
     out += ["", "Mean |a| > 1 m/s² (fast):", ""] + table(models, "acc_gt_1", False) + [""]
+    out += groups_section(models, val)
 
     if "uip" in models and "imu_only" in models:
         u, i = models["uip"], models["imu_only"]
-        d_pos, d_jit, d_sip = rel(u["pos_err_cm"], i["pos_err_cm"]), rel(u["jitter_km_s3"], i["jitter_km_s3"]), rel(u["sip_err_deg"], i["sip_err_deg"])
-        def interval(key):
-            ci = paired_interval(u, i, key)
-            return "—" if ci is None else f"{ci[0]:+.2f} … {ci[1]:+.2f} %"
-        out += ["## Against the targets", "",
-                "| UIP vs IMU only | change | 95 % interval over resampled test clips | target | met |", "|---|---|---|---|---|",
-                f"| SIP error | {d_sip:+.2f} % | {interval('sip_err_deg')} | lower | {'yes' if d_sip < 0 else 'no'} |",
-                f"| position error | {d_pos:+.2f} % | {interval('pos_err_cm')} | ≤ −20 % | {'yes' if d_pos <= -20 else 'no'} |",
-                f"| jitter | {d_jit:+.2f} % | {interval('jitter_km_s3')} | ≤ −80 % | {'yes' if d_jit <= -80 else 'no'} |", "",
-                "The interval resamples the test clips with replacement, the same clips for both models, 2,000 times "
-                "(`report.paired_interval`): how far the change could move with another draw of clips like these. It "
-                "does not cover the training's own randomness, which stage 2 holds fixed (same start, windows and "
-                "dropout masks).", ""]
+        out += targets_section(res, u, i)
         if "no_gcn" in models:
             g = models["no_gcn"]
             out += [f"Ablation: distances into the LSTM without the GCN change the position error by "
@@ -217,6 +303,10 @@ def render(res: dict, onnx: dict | None, runs: Path, out_path: Path, stage1: Pat
                 out.append(f"| {NAMES[kind]} | {name} | {fmt(m['sip_err_deg'], 2)} | {fmt(m['pos_err_cm'], 2)} | "
                            f"{fmt(m['jitter_km_s3'], 3)} | {fmt(m.get('trans_err_2m_m'), 3)} |")
         out.append("")
+        plot = out_path.parent.parent / "images" / "pose-noise-gain.svg"
+        if noise_plot(models, plot):
+            out += ["UIP against IMU only as the distance noise grows (paper Fig. 9; the noise_x rows above):", "",
+                    f"![UIP vs IMU only by distance noise](../images/{plot.name})", ""]
 
     analysis = previous_analysis(out_path)
     if analysis:
@@ -341,6 +431,7 @@ def main(argv=None):
     ap.add_argument("--runs", type=Path, default=REPO / "train/runs/refine", help="stage 2 runs (<model>/wall_time.json)")
     ap.add_argument("--stage1", type=Path, default=REPO / "train/runs/full/imu_only", help="stage 1 run (wall_time.json)")
     ap.add_argument("--scratch", type=Path, help="evaluate JSON of the three models trained from scratch")
+    ap.add_argument("--val", type=Path, help="evaluate JSON on the validation clips (--validation), for the per-content tables")
     ap.add_argument("--out", type=Path, default=REPO / "docs/results/pose.md")
     ap.add_argument("--card", type=Path, default=REPO / "public/models/model-card.md", help="model card of the shipped model")
     a = ap.parse_args(sys.argv[1:] if argv is None else argv)
@@ -357,7 +448,8 @@ def main(argv=None):
     if a.scratch:
         scratch = {**json.loads(a.scratch.read_text()), "file": a.scratch.name}
     stage1 = a.stage1 if a.stage1.is_dir() else None
-    a.out.write_text(render(res, onnx, a.runs, a.out, stage1, scratch) + "\n")
+    val = json.loads(a.val.read_text()) if a.val else None
+    a.out.write_text(render(res, onnx, a.runs, a.out, stage1, scratch, val) + "\n")
     print(f"wrote {a.out}")
     sidecar = a.card.parent / "uip.json"
     if "uip" in res["models"] and sidecar.is_file():

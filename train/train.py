@@ -38,7 +38,7 @@ import torch
 import torch.distributed as dist
 from torch.nn.parallel import DistributedDataParallel
 
-from train.model import ModelConfig, ModelKind, UIPModel, effective_args, pose_losses, warm_start
+from train.model import ModelConfig, ModelKind, UIPModel, effective_args, perturbed_truth, pose_losses, warm_start
 from train.smoothing import select as select_pose_smoothing
 from train.shards import (EVAL_KEYS, HeadingAugment, WindowSampler, fixed_windows, load_split, split_train_val,
                           to_batch)
@@ -106,6 +106,8 @@ class TrainConfig:
     dist_lambda: float = 0.01  # lambda of the distance-aware loss (paper Eq. 9)
     pos_l2: float = 0.0  # extra L2 on the branch positions; 0 = the paper's Eq. 9 alone
     w_pos: float = 1.0  # sensor positions (both branches)
+    decoder_truth_prob: float = 0.0  # fraction of windows whose decoder reads perturbed true positions (model.perturbed_truth)
+    decoder_truth_noise: float = 0.15  # ... their noise's standard deviation at most, input distance units
     w_rot: float = 1.0  # L2 on reduced-joint rotation matrices
     w_contact: float = 1.0  # BCE on foot contact
     w_vel: float = 1.0  # accumulated root velocity loss
@@ -332,7 +334,12 @@ def train_one(cfg: TrainConfig, kind: str, train_clips, val_clips, device, ranks
             g["lr"] = lr * g["lr_scale"]
         batch = sampler.sample()
         with amp():
-            out, _ = net(batch["model_input"])
+            if cfg.decoder_truth_prob > 0:
+                target = batch["leaf_pos_root"] / batch["normaliser_m"][..., None, None]
+                out, _ = net(batch["model_input"], decoder_input=lambda est: perturbed_truth(
+                    target, est, cfg.decoder_truth_prob, cfg.decoder_truth_noise))
+            else:
+                out, _ = net(batch["model_input"])
             terms = pose_losses(out, batch, cfg.dist_lambda, cfg.pos_l2)
             loss = total_loss(terms, cfg)
         opt.zero_grad(set_to_none=True)

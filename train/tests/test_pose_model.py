@@ -7,7 +7,7 @@ import torch
 from train.layout import ACC, DIST, N_REDUCED, PAIRS, PAIRS_OF_SENSOR
 from train.model import (DAGCN, ModelConfig, Multilateration, UIPModel, distance_aware_loss, accumulated_velocity_loss,
                          distance_pull, edge_inputs, pairwise_distances, rot6d_to_rotmat, rotmat_to_quat_wxyz,
-                         split_input, warm_start)
+                         perturbed_truth, split_input, warm_start)
 from train.rotations import axis_angle_to_rotmat, rotmat_to_quat_wxyz as np_rotmat_to_quat
 from train.tests.conftest import tiny_model
 
@@ -347,3 +347,15 @@ def test_effective_args_fill_new_fields_and_drop_what_the_kind_does_not_use():
     assert effective_args(uip) != effective_args({**uip, "corr_smoothing": 0.8})
     assert effective_args(uip) != effective_args({**uip, "decoder_distances": False})
     assert effective_args(uip) == effective_args({**uip, "pose_smoothing": 0.3})  # chosen after training
+
+
+def test_perturbed_truth_mixes_noisy_truth_and_the_estimate():
+    torch.manual_seed(0)
+    target, estimate = torch.zeros(400, 30, 5, 3), torch.full((400, 30, 5, 3), 7.0)
+    mixed = perturbed_truth(target, estimate, 0.5, 0.15)
+    from_truth = (mixed.abs() < 1.0).all(-1).all(-1).all(-1)  # (B,): whole windows come from one side
+    assert 0.4 < from_truth.float().mean() < 0.6
+    assert torch.equal(mixed[~from_truth], estimate[~from_truth])
+    noise = mixed[from_truth]
+    assert 0.03 < noise.std() < 0.12 and noise.abs().max() < 1.0  # up to 0.15 per window, drawn uniformly
+    assert torch.equal(perturbed_truth(target, estimate, 0.0, 0.15), estimate)
