@@ -56,7 +56,7 @@ class ModelConfig:
     corr_smoothing: float = 0.0  # gcn_prior: per-frame factor of the causal low-pass on that correction; 0 = none
     corr_window: int = 30  # ... frames of it kept (0.5 s; at 0.8, 0.8^30 < 0.1 % of the weight is cut off)
     decoder_distances: bool = True  # UIP's decoder also reads the distances (no_gcn's always does)
-    geo_steps: int = 0  # UIP: gradient steps of multilateration from the LSTM's estimate before the GCN; 0 = none
+    geo_steps: int = 0  # UIP: steps of multilateration from the LSTM's estimate before the GCN; 0 = none
     geo_prior_weight: float = 0.3  # ... initial weight of that estimate against the distances (learned per leaf)
     pose_smoothing: float = 0.0  # per-frame factor of a causal low-pass on the output joint rotations; 0 = none.
     # Not trained with: chosen after training on validation clips (train/smoothing.py), any kind
@@ -227,33 +227,43 @@ def distance_pull(pts: torch.Tensor, dist: torch.Tensor) -> torch.Tensor:
 
 class Multilateration(nn.Module):
     """Leaf positions fitted to the measured distances, starting from the LSTM's estimate:
-    `steps` gradient steps on sum_k (|p_i - p_j| - D_k)^2 + w_i |p_i - P_t,i|^2 with the
-    pelvis held at the origin. The 15 distances fix the six nodes' shape up to a rotation
-    (12 of the leaves' 15 degrees of freedom); the estimate's weight w holds the rest
-    and how far to trust noisy distances, one learned value per leaf. No learned mapping
-    stands between a distance and the position it moves, so a perfect distance corrects
-    a position at once, and missing ones (NaN) pull nowhere (`distance_pull`).
+    `steps` gradient steps on 1/2 sum_k (|p_i - p_j| - D_k)^2 + w_i/2 |p_i - P_t,i|^2 with
+    the pelvis held at the origin. The 15 distances fix the six nodes' shape up to a
+    rotation (12 of the leaves' 15 degrees of freedom); the estimate's weight w holds the
+    rest and says how far to trust noisy distances, one learned value per leaf. No learned
+    mapping stands between a distance and the position it moves, so a perfect distance
+    corrects a position at once, and a missing one (NaN) pulls nowhere.
 
-    A fixed number of plain gradient steps rather than a Gauss-Newton solve: ONNX (and
-    the browser's runtime) has no linear solver, and from the LSTM's estimate, within a
-    few centimetres, the steps converge in a handful of iterations."""
+    Plain gradient steps with momentum rather than a Gauss-Newton solve: ONNX (and the
+    browser's runtime) has no linear solver, and every graph node costs the browser a few
+    microseconds a frame. Each leaf has five pairs, so the curvature along any direction
+    is at most 5 + w and the step 1/(5 + w) is stable for any geometry; momentum 0.7 makes
+    10 steps fit about as closely as 40 without it."""
+
+    MOMENTUM = 0.7
 
     def __init__(self, cfg: ModelConfig):
         super().__init__()
         self.steps = cfg.geo_steps
         self.log_w = nn.Parameter(torch.full((N_LEAVES,), float(np.log(cfg.geo_prior_weight))))
+        self.register_buffer("incidence", _PULL_SIGN[:N_LEAVES].T.clone(), persistent=False)  # (15, 5): p_i - p_j
 
     def forward(self, prior: torch.Tensor, dist: torch.Tensor) -> torch.Tensor:
         """prior (B, T, 5, 3), dist (B, T, 15), both in the input's distance unit -> (B, T, 5, 3)."""
-        w = self.log_w.exp()[:, None]  # (5, 1)
-        # Each leaf has five pairs: the distance term's curvature along a pair is at most 5
-        # (all pairs aligned), so this step stays stable for any geometry.
+        w = self.log_w.exp().to(prior.dtype)[:, None]  # (5, 1)
         step = 1.0 / (5.0 + w)
-        zero = torch.zeros_like(prior[..., :1, :])
-        p = prior
+        ok = torch.isfinite(dist)
+        d = torch.where(ok, dist, torch.zeros_like(dist))[..., None]  # (B, T, 15, 1)
+        mask = ok.to(prior.dtype)[..., None]
+        s = self.incidence.to(prior.dtype)
+        p = y = prior
         for _ in range(self.steps):
-            pull = distance_pull(torch.cat([p, zero], -2), dist)[..., :N_LEAVES, :]  # (B, T, 5, 3)
-            p = p + step * (pull - w * (p - prior))
+            diff = s @ y  # (B, T, 15, 3): p_i - p_j (the pelvis is the origin)
+            length = (diff.pow(2).sum(-1, keepdim=True) + 1e-9).sqrt()
+            pull = s.T @ ((d - length) * mask / length * diff)  # (B, T, 5, 3): towards the measured lengths
+            nxt = y + step * (pull - w * (y - prior))
+            y = nxt + self.MOMENTUM * (nxt - p)
+            p = nxt
         return p
 
 
