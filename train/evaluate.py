@@ -150,6 +150,29 @@ def checkpoint_predictor(ck: dict, pose_smoothing: float | None = None) -> Predi
     return predict
 
 
+def true_positions_row(ck: dict, clips: list[Clip], body) -> dict:
+    """The model with its decoder reading the true leaf positions instead of its branches'
+    estimate (PyTorch only): how much better positions could make the pose, at most, for
+    this decoder. A decoder that ignores its position input gains nothing here."""
+    import torch
+
+    from train.model import ModelConfig, UIPModel
+    model = UIPModel(ModelConfig(**ck["model_args"])).eval()
+    model.load_state_dict(ck["model"])
+    per = []
+    for c in clips:
+        target = torch.as_tensor(c.data["leaf_pos_root"] / c.data["distance_normaliser_m"][:, None, None],
+                                 dtype=torch.float32)[None]
+
+        @torch.no_grad()
+        def predict(x, target=target):
+            out, _ = model(torch.as_tensor(x, dtype=torch.float32)[None], decoder_input=lambda est: target)
+            return out["rot_local"][0].double().numpy(), out["root_pos"][0].double().numpy()
+        per.append(evaluate(predict, [c], body=body))
+    frames = sum(r["frames"] for r in per)
+    return {k: sum(r[k] * r["frames"] for r in per) / frames for k in PAIRED} | {"frames": frames, "clips": len(per)}
+
+
 def onnx_predictor(onnx_path: Path, chunk: int = 8) -> Predictor:
     """Streams a clip through an exported step model (export.py layout), `chunk` frames per
     call with the state fed back, as the browser worker runs it (a step's frames at once)."""
@@ -291,6 +314,8 @@ def main(argv: list[str] | None = None) -> dict:
                                  for name, inp in robust.items()}
             for name, vclips in variants.items():  # builder-perturbed shards: their own inputs and truth
                 res["robustness"][name] = {k: v for k, v in evaluate(predict, vclips, body=body).items() if keep(name, k)}
+            if robust and ck is not None:
+                res["robustness"]["true_leaf_positions"] = true_positions_row(ck, clips, body)
         if a.frontier and not a.model:
             res["frontier"] = {}
             for alpha in (float(v) for v in a.frontier.split(",")):

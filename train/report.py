@@ -232,15 +232,17 @@ def render(res: dict, onnx: dict | None, runs: Path, out_path: Path, stage1: Pat
            f"Runner: {res['runner']}. Convention: {res['convention']} (the reference evaluator's; metric definitions in "
            "`train/metrics.py`, after `../shared/reference.md`).", "",
            "Made by:", "",
-           "    python -m train.train --config train/configs/full.py      # stage 1 (IMU only), then stage 2 (all three)"
+           "    python -m train.dataset                               # train and test shards",
+           "    python -m train.dataset --perturb nlos_bias=0.1       # test shards of the NLOS-bias UWB variant",
+           "    python -m train.train --config train/configs/full.py  # stage 1 (IMU only), then stage 2 (all three)"
            " and each model's output low-pass",
            "    python -m train.export --runs train/runs/refine --models uip --out public/models",
-           "    F=0,0.05,0.1,0.14,0.2,0.3,0.5     # output low-pass factors of the frontier table",
-           "    python -m train.evaluate --runs train/runs/refine --models uip --robustness --frontier $F --json uip.json",
-           "    python -m train.evaluate --runs train/runs/refine --models imu_only,no_gcn --robustness --frontier $F --json baselines.json",
-           "    python -m train.evaluate --model public/models --models uip --json onnx.json            # the shipped file",
-           "    python -m train.report docs/results/pose.json --merge uip.json baselines.json --onnx onnx.json \\",
-           "        --scratch docs/results/pose-scratch.json", ""]
+           "    R=\"--runs train/runs/refine --robustness --frontier 0 --variant nlos_bias=train/data/test-nlos_bias-0.1\"",
+           "    python -m train.evaluate $R --models uip --json uip.json",
+           "    python -m train.evaluate $R --models imu_only,no_gcn --json baselines.json",
+           "    python -m train.evaluate --runs train/runs/refine --validation --models uip,no_gcn,imu_only --json val.json",
+           "    python -m train.evaluate --model public/models --models uip --json onnx.json   # the shipped file",
+           "    python -m train.report docs/results/pose.json --merge uip.json baselines.json --onnx onnx.json --val val.json", ""]
     out += ["## Overall (Table 2 style)", ""] + table(models, None, True) + [""]
     if any("pose_smoothing" in m for m in models.values()):
         out += ["Each model with its output low-pass (below; α " + ", ".join(

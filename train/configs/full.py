@@ -1,11 +1,10 @@
 # The full training, one command for everything:
 #   python -m train.train --config train/configs/full.py
 # Stage 1 (this file): IMU only from scratch. Stage 2 (`then`, train/configs/refine.py): UIP,
-# w/o DA-GCN and IMU only all continue from stage 1's best checkpoint, so the three differ
+# w/o DA-GCN and IMU only all continue from stage 1's last checkpoint, so the three differ
 # only by what the distances add. Sized for <= 3 h on the 2-core dev CPU (train/README.md
 # has the timing): stage 1 55 min (the epoch length is shrunk to fit if the machine is
 # slower), stage 2 three models of 900 steps (~15-20 min each), then their output low-pass (~2 min).
-# The from-scratch ablation of pose.md: --models=uip,no_gcn --then= (55 min each more).
 name = "full"
 models = "imu_only"
 then = "train/configs/refine.py"

@@ -157,7 +157,10 @@ def test_evaluate_checkpoint_and_onnx_agree(tiny_run, tmp_path):
     assert m["frontier"]["0.5"]["jitter_km_s3"] < 0.8 * m["jitter_km_s3"]
     for k in ("sip_err_deg", "angle_err_deg", "pos_err_cm", "jitter_km_s3", "trans_err_2m_m", "trans_err_5m_m"):
         assert k in m
-    assert np.isfinite(m["pos_err_cm"]) and set(m["robustness"]) >= {"noise_x3", "rounds_dropped_10pct", "node_distances_missing"}
+    assert np.isfinite(m["pos_err_cm"]) and set(m["robustness"]) >= {"noise_x3", "rounds_dropped_10pct", "node_distances_missing",
+                                                                      "true_leaf_positions"}
+    assert np.isfinite(m["robustness"]["true_leaf_positions"]["sip_err_deg"])
+    assert "groups" in m and sum(g["clips"] for g in m["groups"].values()) == m["clips"]
     d = json.loads(out.read_text())["distance_error_cm"]  # the distances the model read, against the truth
     assert d["mean_abs"] > 0 and d["rmse"] >= d["mean_abs"] and abs(d["mean"]) <= d["mean_abs"]
     for k in evaluate.PAIRED:  # the per-clip sums and counts give back the overall figure
