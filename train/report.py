@@ -345,9 +345,10 @@ def render(res: dict, onnx: dict | None, runs: Path, out_path: Path, stage1: Pat
         out += ["## Training", "",
                 "One command trains all three on the same data and code paths (`train/train.py`), seed 1337, checkpoints and "
                 "resume in `train/runs/<name>/<model>/`: stage 1 trains IMU only from scratch (`configs/full.py`), stage 2 "
-                "continues every model from stage 1's best checkpoint with the same windows, heading errors and dropout "
+                "continues every model from stage 1's last checkpoint with the same windows, heading errors and dropout "
                 "masks (`configs/refine.py`; UIP's DA-GCN and the distance inputs start at zero, `model.warm_start`). "
-                "Wall time as measured by the run (this 2-core machine, shared with other work during the run):", "",
+                "Wall time as measured by the run (this 2-core machine, shared with other work during the run; when "
+                "the stage-2 rows overlap, they ran side by side, `train/README.md`):", "",
                 "| model | steps | wall time | per step | device |", "|---|---|---|---|---|"] + walls + [""]
     return "\n".join(out)
 
@@ -375,7 +376,7 @@ def render_card(res: dict, runs: Path, sidecar: dict, stage1: Path | None = None
         "| | |", "|---|---|",
         f"| parameters | {sidecar['params']:,} |",
         f"| input | 87 values per frame at {sidecar['fps']} Hz from `uip_fusion::features` (6 root-frame accelerations, "
-        "6 root-frame orientations, 15 distances over the head-pelvis distance; NaN = not measured) |",
+        "6 root-frame orientations, 15 distances over the T-pose head-pelvis distance at the entered body height; NaN = not measured) |",
         "| output | 24 SMPL-order local joint rotations (quaternions), pelvis position, foot contact probabilities |",
         f"| ONNX | opset {sidecar['opset']}, onnxruntime-web wasm backend in the app |",
         f"| output low-pass | α = {sidecar.get('model_args', {}).get('pose_smoothing', 0.0):.2f} per frame on the joint "
