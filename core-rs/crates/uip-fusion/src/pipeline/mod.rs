@@ -173,7 +173,8 @@ impl Pipeline {
     /// ([`Frame::model_input`], [`crate::features::model_input`]).
     #[must_use]
     pub fn distance_normaliser_m(&self) -> f64 {
-        (self.tpose_mounts_m[SensorId::Head.index()] - self.tpose_mounts_m[SensorId::Pelvis.index()]).length()
+        let pair = crate::features::normalising_pair();
+        (self.tpose_mounts_m[pair.a().index()] - self.tpose_mounts_m[pair.b().index()]).length()
     }
 
     /// The configuration in force.
