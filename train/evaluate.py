@@ -56,7 +56,9 @@ from train.shards import (EVAL_KEYS, LIMB_NODES, NLOS_THRESHOLD, Clip, drop_node
 REPO = Path(__file__).resolve().parents[1]
 KINDS = ("uip", "imu_only", "no_gcn")
 SLOW_ACC = 1.0  # m/s^2, clip mean acceleration split (paper Table 2)
-PAIRED = ("sip_err_deg", "pos_err_cm", "jitter_km_s3")  # figures kept per clip (res["per_clip"])
+PAIRED = ("sip_err_deg", "pos_err_cm", "jitter_km_s3")  # per-frame figures the report compares clip-paired
+TRANS = ("trans_err_2m_m", "trans_err_5m_m")  # per-window figures; a clip may have none
+PER_CLIP = PAIRED + TRANS  # figures kept per clip (res["per_clip"]) and per source content (res["groups"])
 NOISE_SCALES = (0.0, 0.5, 1.0, 1.5, 2.0, 3.0)  # x0: perfect distances (paper Table 1)
 DRIFT_RATES_DEG_S = (1.0, 3.0)
 UWB_ROUND_HZ = 25.0
@@ -173,6 +175,43 @@ def true_positions_row(ck: dict, clips: list[Clip], body) -> dict:
     return {k: sum(r[k] * r["frames"] for r in per) / frames for k in PAIRED} | {"frames": frames, "clips": len(per)}
 
 
+def translation_sources_row(ck: dict, clips: list[Clip]) -> dict:
+    """The model's translation with one of its inputs replaced by the truth (PyTorch only),
+    which shows what limits it: `true_contacts`, the stance foot and its weight from the
+    shard's contact labels; `true_root_velocity`, the true root velocity (root frame, turned
+    into the world by the pelvis node's orientation as the model turns its own) and no stance
+    foot; `true_height`, the predicted path with the true height. All through the model's own
+    `TranslationIntegrator`; a near-zero `true_root_velocity` shows the frame and the
+    integration are right, so what is left is the estimate's."""
+    import torch
+
+    from train.model import ModelConfig, UIPModel
+    model = UIPModel(ModelConfig(**ck["model_args"])).eval()
+    model.load_state_dict(ck["model"])
+    errs: dict[str, dict[str, list]] = {}
+    for c in clips:
+        gt = c.data["root_trans"].astype(np.float64)
+        with torch.no_grad():
+            out, _ = model(torch.as_tensor(c.data["model_input"], dtype=torch.float32)[None])
+            s = model.initial_state(1)
+
+            def path(contact_prob, vel_root, out=out, s=s):
+                root = model.translation(out["rot_local"], contact_prob, vel_root, s["trans"], s["prev_feet"], s["has_prev"])[1]
+                return root[0].double().numpy()
+            paths = {"predicted": out["root_pos"][0].double().numpy(),
+                     "true_contacts": path(torch.as_tensor(c.data["contact"], dtype=torch.float32)[None], out["vel_root"]),
+                     "true_root_velocity": path(torch.zeros_like(out["contact_prob"]),
+                                                torch.as_tensor(c.data["root_vel_root"] * FPS, dtype=torch.float32)[None])}
+        paths["true_height"] = paths["predicted"].copy()
+        paths["true_height"][:, 1] = gt[:, 1]
+        for name, p in paths.items():
+            e = errs.setdefault(name, {k: [] for k in TRANS})
+            e["trans_err_2m_m"].append(translation_errors(p, gt, 2.0))
+            e["trans_err_5m_m"].append(translation_errors(p, gt, 5.0))
+    mean = lambda v: float(np.concatenate(v).mean()) if sum(map(len, v)) else None  # noqa: E731 (no window that long)
+    return {name: {k: mean(v) for k, v in e.items()} for name, e in errs.items()}
+
+
 def onnx_predictor(onnx_path: Path, chunk: int = 8) -> Predictor:
     """Streams a clip through an exported step model (export.py layout), `chunk` frames per
     call with the state fed back, as the browser worker runs it (a step's frames at once)."""
@@ -230,7 +269,7 @@ def evaluate(predict: Predictor, clips: list[Clip], inputs: list[np.ndarray] | N
     res = summary(per_clip)
     # Per clip: each figure's sum and count, so that paired comparisons can resample clips
     # (train.report's intervals) and reproduce the frame-weighted means exactly.
-    res["per_clip"] = [{"name": clip.name, **{k: [float(e[k].sum()), int(len(e[k]))] for k in PAIRED}}
+    res["per_clip"] = [{"name": clip.name, **{k: [float(e[k].sum()), int(len(e[k]))] for k in PER_CLIP}}
                        for clip, (_, e) in zip(clips, per_clip)]
     res["groups"] = group_figures(res["per_clip"])
     for name, group in (("acc_le_1", [p for p in per_clip if p[0] <= SLOW_ACC]), ("acc_gt_1", [p for p in per_clip if p[0] > SLOW_ACC])):
@@ -240,18 +279,18 @@ def evaluate(predict: Predictor, clips: list[Clip], inputs: list[np.ndarray] | N
 
 
 def group_figures(per_clip: list[dict]) -> dict:
-    """Frame-weighted SIP and position error per source content (`shards.source_content`:
-    a Bandai content type over its styles, a CMU subject), so a reader sees where a model
-    is good and where not."""
+    """Frame-weighted SIP and position error, and window-weighted translation error, per
+    source content (`shards.source_content`: a Bandai content type over its styles, a CMU
+    subject), so a reader sees where a model is good and where not."""
     acc: dict[str, dict] = {}
     for pc in per_clip:
-        g = acc.setdefault(source_content(source_group(pc["name"])), {"clips": 0, **{k: [0.0, 0] for k in PAIRED}})
+        g = acc.setdefault(source_content(source_group(pc["name"])), {"clips": 0, **{k: [0.0, 0] for k in PER_CLIP}})
         g["clips"] += 1
-        for k in PAIRED:
+        for k in PER_CLIP:
             g[k][0] += pc[k][0]
             g[k][1] += pc[k][1]
     return {name: {"clips": g["clips"], "frames": g["pos_err_cm"][1],
-                   **{k: g[k][0] / g[k][1] if g[k][1] else None for k in PAIRED}} for name, g in sorted(acc.items())}
+                   **{k: g[k][0] / g[k][1] if g[k][1] else None for k in PER_CLIP}} for name, g in sorted(acc.items())}
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -316,6 +355,7 @@ def main(argv: list[str] | None = None) -> dict:
                 res["robustness"][name] = {k: v for k, v in evaluate(predict, vclips, body=body).items() if keep(name, k)}
             if robust and ck is not None:
                 res["robustness"]["true_leaf_positions"] = true_positions_row(ck, clips, body)
+                res["translation_sources"] = translation_sources_row(ck, clips)
         if a.frontier and not a.model:
             res["frontier"] = {}
             for alpha in (float(v) for v in a.frontier.split(",")):

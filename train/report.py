@@ -175,6 +175,30 @@ def groups_section(models: dict, val: dict | None) -> list[str]:
     return (["## Per source content", ""] + out) if out else []
 
 
+def translation_section(models: dict) -> list[str]:
+    """Translation error per source content (test), and UIP's with one input made true
+    (`evaluate.translation_sources_row`): where the path goes wrong, and why."""
+    kinds = [k for k in ("uip", "no_gcn", "imu_only") if k in models and "groups" in models[k]]
+    if not kinds or "trans_err_2m_m" not in next(iter(models[kinds[0]]["groups"].values())):
+        return []
+    out = ["## Translation", "", "Test, per source content: translation error over 2 m / 5 m of travel (m; "
+           "a content with no 5 m of travel in one clip has none):", "",
+           "| content | " + " | ".join(NAMES[k].split(" (")[0] for k in kinds) + " |", "|---" * (len(kinds) + 1) + "|"]
+    for g in models[kinds[0]]["groups"]:
+        out.append(f"| {g} | " + " | ".join(" / ".join(fmt(models[k]["groups"][g][key], 2) for key in ("trans_err_2m_m", "trans_err_5m_m"))
+                                            for k in kinds) + " |")
+    out.append("")
+    src = models.get("uip", {}).get("translation_sources")
+    if src:
+        labels = {"predicted": "as predicted", "true_contacts": "true foot contacts",
+                  "true_height": "true height", "true_root_velocity": "true root velocity, no stance foot"}
+        out += ["UIP's path with one of its inputs true (`evaluate.translation_sources_row`, same integrator):", "",
+                "| UIP with | 2 m (m) | 5 m (m) |", "|---|---|---|"]
+        out += [f"| {labels.get(n, n)} | {fmt(r['trans_err_2m_m'], 3)} | {fmt(r['trans_err_5m_m'], 3)} |" for n, r in src.items()]
+        out.append("")
+    return out
+
+
 def noise_plot(models: dict, path: Path) -> bool:
     """docs/images/pose-noise-gain.svg: UIP's SIP and position error change against IMU only
     at each distance-noise scale (paper Fig. 9), from the robustness rows. A hand-written SVG:
@@ -263,6 +287,7 @@ def render(res: dict, onnx: dict | None, runs: Path, out_path: Path, stage1: Pat
     out += ["## Split by the clip's mean acceleration", "", "Mean |a| ≤ 1 m/s² (slow):", ""] + table(models, "acc_le_1", False)
     out += ["", "Mean |a| > 1 m/s² (fast):", ""] + table(models, "acc_gt_1", False) + [""]
     out += groups_section(models, val)
+    out += translation_section(models)
 
     if "uip" in models and "imu_only" in models:
         u, i = models["uip"], models["imu_only"]

@@ -44,3 +44,18 @@ def test_paired_interval_resamples_the_same_clips_for_both():
     point = 100.0 * (sum(mixed) / sum(base) - 1.0)
     assert lo < point < hi and lo < 0.0 < hi
     assert paired_interval({}, clips(base), "pos_err_cm") is None
+
+
+def test_translation_section_per_content_and_sources():
+    """Per-content translation for every model, a dash where a content has no window that
+    long, and UIP's rows with one input true."""
+    from train.report import translation_section
+    groups = {"cmu:01": {"trans_err_2m_m": 0.9, "trans_err_5m_m": 1.5}, "bandai:bow": {"trans_err_2m_m": 0.4, "trans_err_5m_m": None}}
+    models = {"uip": {"groups": groups, "translation_sources": {"predicted": {"trans_err_2m_m": 0.9, "trans_err_5m_m": 1.5},
+                                                               "true_contacts": {"trans_err_2m_m": 0.7, "trans_err_5m_m": 1.3}}},
+              "imu_only": {"groups": groups}}
+    text = "\n".join(translation_section(models))
+    assert "| cmu:01 | 0.90 / 1.50 | 0.90 / 1.50 |" in text
+    assert "| bandai:bow | 0.40 / — | 0.40 / — |" in text
+    assert "| true foot contacts | 0.700 | 1.300 |" in text
+    assert translation_section({"uip": {"groups": {"cmu:01": {"sip_err_deg": 20.0}}}}) == []

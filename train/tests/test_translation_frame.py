@@ -69,3 +69,26 @@ def test_a_perfect_trajectory_scores_zero_whatever_the_heading(walk, tmp_path, h
     turn = abs(np.degrees(meta["tpose_heading_rad"]))
     if turn > 30:
         assert wrong > 0.8, f"heading {heading_deg}: scoring in the motion's world gave only {wrong:.3f} m"
+
+
+def test_translation_sources_isolate_the_estimate(walk, tmp_path):
+    """`evaluate.translation_sources_row` puts truth into the model's own integrator: with the
+    true root velocity it scores near 0 whatever the network (here an untrained one, whose
+    own path is far off), so the row's other figures measure the estimate, not the frame."""
+    from dataclasses import asdict
+
+    from train.evaluate import translation_sources_row
+    from train.model import ModelConfig, UIPModel
+    from train.shards import Clip
+
+    torch = pytest.importorskip("torch")
+    torch.manual_seed(0)
+    _, arrays = turned_clip(walk, tmp_path, 100.0)
+    cfg = ModelConfig(kind="imu_only", hidden=16, layers=1)
+    ck = {"model_args": asdict(cfg), "model": UIPModel(cfg).state_dict()}
+    row = translation_sources_row(ck, [Clip("walk", arrays)])
+    assert set(row) == {"predicted", "true_contacts", "true_root_velocity", "true_height"}
+    assert row["true_root_velocity"]["trans_err_2m_m"] < 0.1, row
+    assert row["predicted"]["trans_err_2m_m"] > 1.0, row
+    # The walk's stance feet are the true ones, but the untrained pose moves them wrongly.
+    assert row["true_contacts"]["trans_err_2m_m"] != row["predicted"]["trans_err_2m_m"]
