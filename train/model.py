@@ -32,7 +32,7 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from train.body.skeleton import load_body
+from train.body.skeleton import load_body, tpose_normaliser_m
 from train.layout import (ACC, DIST, FOOT_JOINTS, FPS, N_JOINTS, N_LEAVES, N_PAIRS,
                           N_REDUCED, N_SENSORS, ORI, PAIRS, PARENTS, REDUCED_JOINTS, ROOT_SENSOR)
 
@@ -65,6 +65,8 @@ class ModelConfig:
     acc_high: float = 8.0  # m/s^2: at or above, from the LSTM only
     gate_window: int = 15  # frames (0.25 s) of past |a| averaged for the gate; causal
     acc_scale: float = 1.0 / 30.0  # accelerations are multiplied by this inside the nets only
+    limb_ik: float = 0.0  # weight of the closed-form hips and shoulders (AnalyticLimbs) against the decoder's; 0 = none.
+    # Not trained with: chosen after training on validation clips (train/smoothing.py), any kind
     contact_low: float = 0.5  # stance-foot probability where foot-based translation starts
     contact_high: float = 0.9  # ... and where it takes over fully from the root velocity
 
@@ -86,7 +88,7 @@ def effective_args(args: dict) -> dict:
             unused |= {"corr_smoothing", "corr_window"}
         if a["geo_steps"] == 0:
             unused |= {"geo_steps", "geo_prior_weight"}
-    unused |= {"pose_smoothing", "pose_window"}  # set after training: a post-filter, no weights
+    unused |= {"pose_smoothing", "pose_window", "limb_ik"}  # set after training: post-steps, no weights
     return {k: v for k, v in a.items() if k not in unused}
 
 
@@ -398,6 +400,74 @@ class TranslationIntegrator(nn.Module):
         return delta, root_pos, root_pos[:, -1], feet[:, -1], torch.ones_like(has_prev)
 
 
+def hinged_segment(bone: torch.Tensor, hinge: torch.Tensor, rest_bone: np.ndarray, rest_hinge: np.ndarray) -> torch.Tensor:
+    """(..., 3, 3) global rotation of a segment whose bone points along `bone` (..., 3) and
+    whose hinge axis, shared with the child segment it bends against, is `hinge` (..., 3),
+    from their rest directions: the frame (hinge, bone, hinge x bone) at rest mapped onto
+    the same frame now."""
+    u0 = rest_bone / np.linalg.norm(rest_bone)
+    h0 = rest_hinge - (rest_hinge @ u0) * u0
+    h0 = h0 / np.linalg.norm(h0)
+    rest = torch.as_tensor(np.stack([h0, u0, np.cross(h0, u0)], -1), dtype=bone.dtype, device=bone.device)
+    u = F.normalize(bone, dim=-1)
+    h = F.normalize(hinge - (hinge * u).sum(-1, keepdim=True) * u, dim=-1)
+    return torch.stack([h, u, cross(h, u)], -1) @ rest.T
+
+
+class AnalyticLimbs(nn.Module):
+    """Thighs and upper arms in closed form from the leaf positions the decoder read, and
+    knees and elbows from the nodes' own orientations; blended into the decoder's pose by
+    `limb_ik` (1: these alone).
+
+    A knee node sits on the shin, whose orientation it measures: its position less its
+    mount (turned by that orientation) is the knee joint; the thigh runs from the hip joint
+    to it and turns about itself so its hinge axis (x) is the shin's. Likewise a wrist node
+    gives the elbow, and the upper arm runs from the shoulder joint (placed by the
+    decoder's spine and collars) to it, hinged (y) with the forearm. Knee and elbow then
+    follow exactly from the blended thigh or upper arm and the measured shin or forearm.
+    The decoder, an LSTM, does not learn this geometry: on validation clips its hips are
+    12.9 deg off, the same closed form from the true positions 6.4 deg; shoulders 28.2
+    against 8.9 (18.2 with the spine at rest). All lengths in the input's distance unit
+    (the canonical body divided by its own head-pelvis normaliser)."""
+
+    LEGS = ((2, 1, 4), (3, 2, 5))  # (node, hip joint, knee joint)
+    ARMS = ((0, 16, 18, 13), (1, 17, 19, 14))  # (node, shoulder joint, elbow joint, collar joint)
+
+    def __init__(self, cfg: ModelConfig, offsets_m: np.ndarray, mounts_m: np.ndarray, normaliser_m: float):
+        super().__init__()
+        self.weight = cfg.limb_ik
+        self.offsets_np = offsets_m / normaliser_m
+        self.register_buffer("offsets", torch.tensor(self.offsets_np, dtype=torch.float32), persistent=False)
+        self.register_buffer("mounts", torch.tensor(mounts_m / normaliser_m, dtype=torch.float32), persistent=False)
+
+    def forward(self, rot_local: torch.Tensor, leaf: torch.Tensor, ori: torch.Tensor) -> torch.Tensor:
+        """rot_local (B, T, 24, 3, 3) with the root global; leaf (B, T, 5, 3) node positions in
+        the root frame relative to the pelvis node; ori (B, T, 6, 3, 3) as the input (leaves
+        root-relative). Returns rot_local with hips, knees, shoulders and elbows replaced."""
+        eye = torch.eye(3, dtype=rot_local.dtype, device=rot_local.device).expand_as(rot_local[..., 0, :, :])
+        rot_g, pos = forward_kinematics(torch.cat([eye[..., None, :, :], rot_local[..., 1:, :, :]], -3), self.offsets)
+        rel = leaf + self.mounts[5]  # nodes relative to the pelvis joint (root frame: the pelvis mount unturned)
+        a = self.weight
+        blend = lambda ik, dec: rot6d_to_rotmat(  # noqa: E731  6D blend of the first two columns
+            (a * ik[..., :2] + (1.0 - a) * dec[..., :2]).transpose(-1, -2).reshape(*ik.shape[:-2], 6))
+        new = list(rot_local.unbind(-3))
+        seg = ori  # root-relative segment orientations of the leaves
+        for node, hip, knee in self.LEGS:
+            shin = seg[..., node, :, :]
+            knee_pos = rel[..., node, :] - (shin @ self.mounts[node][:, None])[..., 0]
+            thigh = blend(hinged_segment(knee_pos - self.offsets[hip], shin[..., :, 0], self.offsets_np[knee],
+                                         np.array([1.0, 0.0, 0.0])), rot_g[..., hip, :, :])
+            new[hip], new[knee] = thigh, thigh.transpose(-1, -2) @ shin
+        for node, shoulder, elbow, collar in self.ARMS:
+            forearm = seg[..., node, :, :]
+            elbow_pos = rel[..., node, :] - (forearm @ self.mounts[node][:, None])[..., 0]
+            upper = blend(hinged_segment(elbow_pos - pos[..., shoulder, :], forearm[..., :, 1], self.offsets_np[elbow],
+                                         np.array([0.0, 1.0, 0.0])), rot_g[..., shoulder, :, :])
+            new[shoulder] = rot_g[..., collar, :, :].transpose(-1, -2) @ upper
+            new[elbow] = upper.transpose(-1, -2) @ forearm
+        return torch.stack(new, -3)
+
+
 # --- the network ---------------------------------------------------------------------------------
 class UIPModel(nn.Module):
     def __init__(self, cfg: ModelConfig):
@@ -416,7 +486,9 @@ class UIPModel(nn.Module):
         # Decoder outputs: 15 reduced-joint local rotations (6D), root velocity (3, m/s, root frame), 2 contact logits.
         self.n_out = 6 * N_REDUCED + 3 + 2
         self.decoder = RecurrentNet(3 * N_LEAVES + n_imu + (N_PAIRS if self.decoder_distances else 0), self.n_out, cfg)
-        self.translation = TranslationIntegrator(cfg, load_body().offsets_m)
+        body = load_body()
+        self.translation = TranslationIntegrator(cfg, body.offsets_m)
+        self.limbs = (AnalyticLimbs(cfg, body.offsets_m, body.mount_m, tpose_normaliser_m(body)) if cfg.limb_ik > 0 else None)
 
     def state_spec(self, batch: int = 1) -> dict[str, tuple[int, ...]]:
         """Name -> shape of every recurrent state tensor, in the ONNX input order."""
@@ -472,19 +544,25 @@ class UIPModel(nn.Module):
         dec_in = [dec_pos.detach().reshape(b, t, -1), imu] + ([e_pairs] if self.decoder_distances else [])
         y, new["dec_h"], new["dec_c"] = self.decoder(torch.cat(dec_in, -1), s["dec_h"], s["dec_c"])
         rot_reduced = rot6d_to_rotmat(y[..., :6 * N_REDUCED].reshape(b, t, N_REDUCED, 6))  # (B, T, 15, 3, 3)
-        if self.pose_smoother is not None:  # low-pass the rotations' orthonormal first two columns
-            cols = rot_reduced[..., :2].transpose(-1, -2).reshape(b, t, -1)  # (B, T, 90): column 1, column 2 per joint
-            cols, new["pose_hist"] = self.pose_smoother(cols, s["pose_hist"])
-            rot_reduced = rot6d_to_rotmat(cols.reshape(b, t, N_REDUCED, 6))
         vel_root = y[..., 6 * N_REDUCED:6 * N_REDUCED + 3]  # (B, T, 3) m/s, root frame
         contact_logit = y[..., 6 * N_REDUCED + 3:]  # (B, T, 2)
 
-        # Full local pose: root = pelvis sensor's global orientation, unobserved joints identity.
+        # Full local pose: root = pelvis sensor's global orientation, unobserved joints identity;
+        # then the closed-form limbs and the output low-pass, neither trained with (the
+        # rotation loss reads the decoder's own `rot_reduced`).
         eye = torch.eye(3, device=x.device, dtype=x.dtype).expand(b, t, 3, 3)
         rots = [eye] * N_JOINTS
         rots[0] = ori[..., ROOT_SENSOR, :].reshape(b, t, 3, 3)  # row-major 3x3
         for k, j in enumerate(REDUCED_JOINTS):
             rots[j] = rot_reduced[..., k, :, :]
+        if self.limbs is not None:
+            rots = list(self.limbs(torch.stack(rots, 2), dec_pos.detach(), ori.reshape(b, t, N_SENSORS, 3, 3)).unbind(2))
+        if self.pose_smoother is not None:  # low-pass the rotations' orthonormal first two columns
+            red = torch.stack([rots[j] for j in REDUCED_JOINTS], 2)  # (B, T, 15, 3, 3)
+            cols = red[..., :2].transpose(-1, -2).reshape(b, t, -1)  # (B, T, 90): column 1, column 2 per joint
+            cols, new["pose_hist"] = self.pose_smoother(cols, s["pose_hist"])
+            for k, r in enumerate(rot6d_to_rotmat(cols.reshape(b, t, N_REDUCED, 6)).unbind(2)):
+                rots[REDUCED_JOINTS[k]] = r
         rot_local = torch.stack(rots, 2)  # (B, T, 24, 3, 3)
 
         contact_prob = torch.sigmoid(contact_logit)

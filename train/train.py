@@ -102,6 +102,8 @@ class TrainConfig:
     gate_window: int = 15  # frames of past |a| for the fusion gate
     acc_low: float = 2.0  # m/s^2: at or below, UIP's leaf positions come from the distance branch only (Eq. 8)
     acc_high: float = 8.0  # m/s^2: at or above, from the LSTM only
+    limb_ik: float = 0.0  # weight of the closed-form hips and shoulders from the leaf positions (model.AnalyticLimbs);
+    # no weights and not in any loss, so it changes what a model outputs, not how it trains
     # --- loss ------------------------------------------------------------------------------
     dist_lambda: float = 0.01  # lambda of the distance-aware loss (paper Eq. 9)
     pos_l2: float = 0.0  # extra L2 on the branch positions; 0 = the paper's Eq. 9 alone

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from train.layout import JOINTS, PARENTS, SENSOR_JOINTS
+from train.layout import JOINTS, PARENTS, SENSOR_JOINTS, SENSORS
 
 BODY_JSON = Path(__file__).resolve().parents[2] / "core-rs" / "crates" / "uip-body" / "data" / "body.json"
 
@@ -63,3 +63,11 @@ def sensor_mounts(rot_global: np.ndarray, pos: np.ndarray, body: Body) -> np.nda
     """(..., 6, 3) world positions of the six sensor mounts from an FK result."""
     j = list(SENSOR_JOINTS)
     return pos[..., j, :] + np.einsum("...sij,sj->...si", rot_global[..., j, :, :], body.mount_m)
+
+
+def tpose_normaliser_m(body: Body) -> float:
+    """The head-pelvis mount distance of `body` in its rest T-pose: the distance unit of the
+    model input for this body (`features::normalising_pair`; every body scales with it)."""
+    eye = np.broadcast_to(np.eye(3), (len(body.parents), 3, 3))
+    mounts = sensor_mounts(*forward_kinematics(eye, body), body)
+    return float(np.linalg.norm(mounts[SENSORS.index("head")] - mounts[SENSORS.index("pelvis")]))

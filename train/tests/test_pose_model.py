@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from train.layout import ACC, DIST, N_REDUCED, PAIRS, PAIRS_OF_SENSOR
+from train.layout import ACC, DIST, N_REDUCED, PAIRS, PAIRS_OF_SENSOR, REDUCED_JOINTS
 from train.model import (DAGCN, ModelConfig, Multilateration, UIPModel, distance_aware_loss, accumulated_velocity_loss,
                          distance_pull, edge_inputs, pairwise_distances, rot6d_to_rotmat, rotmat_to_quat_wxyz,
                          perturbed_truth, split_input, warm_start)
@@ -263,14 +263,16 @@ def test_pose_smoothing_streams_like_the_sequence_and_low_passes_the_rotations(k
         ref, _ = raw(x)
     cols = torch.cat([ref["rot_reduced"][..., 0], ref["rot_reduced"][..., 1]], -1)[0]  # (T, 15, 6)
     w = 0.5 ** torch.arange(7, -1, -1, dtype=torch.float64)
+    smoothed = seq["rot_local"][:, :, list(REDUCED_JOINTS)]  # the output; rot_reduced stays the decoder's (its loss)
+    assert torch.equal(seq["rot_reduced"], ref["rot_reduced"])
     for t in (0, 3, 30):  # before and after the window fills
         past = cols[max(0, t - 7):t + 1]
         mean = (w[-len(past):, None, None] * past).sum(0)
-        assert torch.allclose(seq["rot_reduced"][0, t], rot6d_to_rotmat(mean), atol=1e-10), t
-    r = seq["rot_reduced"]
+        assert torch.allclose(smoothed[0, t], rot6d_to_rotmat(mean), atol=1e-10), t
+    r = smoothed
     assert torch.allclose(r @ r.transpose(-1, -2), torch.eye(3, dtype=r.dtype).expand_as(r), atol=1e-10)
     jerk = lambda rot: (rot[:, 3:] - 3 * rot[:, 2:-1] + 3 * rot[:, 1:-2] - rot[:, :-3]).norm(dim=(-1, -2)).mean()
-    assert jerk(seq["rot_reduced"]) < 0.7 * jerk(ref["rot_reduced"])
+    assert jerk(smoothed) < 0.7 * jerk(ref["rot_reduced"])
 
 
 @pytest.mark.parametrize("kind", ["uip", "no_gcn", "imu_only"])
@@ -359,3 +361,41 @@ def test_perturbed_truth_mixes_noisy_truth_and_the_estimate():
     noise = mixed[from_truth]
     assert 0.03 < noise.std() < 0.12 and noise.abs().max() < 1.0  # up to 0.15 per window, drawn uniformly
     assert torch.equal(perturbed_truth(target, estimate, 0.0, 0.15), estimate)
+
+
+def test_analytic_limbs_recover_thighs_and_upper_arms_from_true_positions():
+    """A pose whose knees bend about x and elbows about y (the hinges AnalyticLimbs
+    assumes), with random hips, spine, collars and shoulders: from the true node positions
+    and orientations the closed form gives back every hip, knee, shoulder and elbow, whatever
+    the decoder said about them; at weight 0.5 it lands between the two (a 6D blend, so not
+    on the geodesic)."""
+    from train.body.skeleton import forward_kinematics, load_body, sensor_mounts, tpose_normaliser_m
+    from train.layout import SENSOR_JOINTS
+    from train.model import AnalyticLimbs
+    rng = np.random.default_rng(3)
+    body = load_body()
+    t = 40
+    local = axis_angle_to_rotmat(rng.normal(scale=0.6, size=(t, 24, 3)))
+    local[:, 0] = np.eye(3)  # root frame
+    for knee in (4, 5):
+        local[:, knee] = axis_angle_to_rotmat(np.stack([rng.uniform(0, 2.0, t), np.zeros(t), np.zeros(t)], -1))
+    for elbow, sign in ((18, 1.0), (19, -1.0)):
+        local[:, elbow] = axis_angle_to_rotmat(np.stack([np.zeros(t), sign * rng.uniform(0, 2.0, t), np.zeros(t)], -1))
+    rot_g, pos = forward_kinematics(local, body)
+    mounts = sensor_mounts(rot_g, pos, body)  # (T, 6, 3), root frame
+    n = tpose_normaliser_m(body)
+    leaf = torch.tensor((mounts[:, :5] - mounts[:, 5:]) / n, dtype=torch.float32)[None]
+    ori = torch.tensor(rot_g[:, list(SENSOR_JOINTS)], dtype=torch.float32)[None]  # leaves root-relative: root is identity
+    decoder = local.copy()
+    for j in (1, 2, 4, 5, 16, 17, 18, 19):
+        decoder[:, j] = axis_angle_to_rotmat(rng.normal(scale=0.8, size=(t, 3)))
+    dec = torch.tensor(decoder, dtype=torch.float32)[None]
+    out = AnalyticLimbs(ModelConfig(limb_ik=1.0), body.offsets_m, body.mount_m, n)(dec, leaf, ori)[0].double().numpy()
+    angle = lambda a, b: np.degrees(np.arccos(np.clip((np.einsum("...ij,...ij->...", a, b) - 1) / 2, -1, 1)))  # noqa: E731
+    for j in (1, 2, 4, 5, 16, 17, 18, 19):
+        assert angle(out[:, j], local[:, j]).max() < 0.05, j
+    half = AnalyticLimbs(ModelConfig(limb_ik=0.5), body.offsets_m, body.mount_m, n)(dec, leaf, ori)[0].double().numpy()
+    to_truth, to_decoder = angle(half[:, 1], local[:, 1]), angle(half[:, 1], decoder[:, 1])
+    assert (to_truth > 0.1).all() and (to_decoder > 0.1).all()
+    apart = angle(local[:, 1], decoder[:, 1])
+    assert (to_truth < apart).all() and (to_decoder < apart).all()

@@ -134,7 +134,8 @@ def test_export_onnx_parity_and_sidecar(tiny_run, tmp_path):
 @pytest.mark.parametrize("kind,extra", [("imu_only", {}), ("no_gcn", {}),
                                         ("uip", {"gcn_prior": True, "corr_smoothing": 0.8, "decoder_distances": False,
                                                  "pose_smoothing": 0.3}),
-                                        ("imu_only", {"pose_smoothing": 0.3})])
+                                        ("imu_only", {"pose_smoothing": 0.3}),
+                                        ("uip", {"gcn_prior": True, "geo_steps": 3, "limb_ik": 1.0, "pose_smoothing": 0.3})])
 def test_baselines_export_with_parity(kind, extra, tmp_path):
     """The baselines, and UIP as stage 2 trains it and smoothing.py sets it (correction and
     output low-passed, their states exported)."""
