@@ -444,28 +444,39 @@ class AnalyticLimbs(nn.Module):
         """rot_local (B, T, 24, 3, 3) with the root global; leaf (B, T, 5, 3) node positions in
         the root frame relative to the pelvis node; ori (B, T, 6, 3, 3) as the input (leaves
         root-relative). Returns rot_local with hips, knees, shoulders and elbows replaced."""
-        eye = torch.eye(3, dtype=rot_local.dtype, device=rot_local.device).expand_as(rot_local[..., 0, :, :])
-        rot_g, pos = forward_kinematics(torch.cat([eye[..., None, :, :], rot_local[..., 1:, :, :]], -3), self.offsets)
-        rel = leaf + self.mounts[5]  # nodes relative to the pelvis joint (root frame: the pelvis mount unturned)
-        a = self.weight
-        blend = lambda ik, dec: rot6d_to_rotmat(  # noqa: E731  6D blend of the first two columns
-            (a * ik[..., :2] + (1.0 - a) * dec[..., :2]).transpose(-1, -2).reshape(*ik.shape[:-2], 6))
         new = list(rot_local.unbind(-3))
-        seg = ori  # root-relative segment orientations of the leaves
+        off = self.offsets
+        # The spine and collars, root frame, only as far as the shoulders: the browser pays
+        # for every graph node, and a full 24-joint FK here doubled the model's time a frame.
+        spine = {3: new[3]}
+        spine[6] = spine[3] @ new[6]
+        spine[9] = spine[6] @ new[9]
+        at = {9: off[3] + (spine[3] @ off[6][:, None])[..., 0] + (spine[6] @ off[9][:, None])[..., 0]}
+        rel = leaf + self.mounts[5]  # nodes relative to the pelvis joint (root frame: the pelvis mount unturned)
         for node, hip, knee in self.LEGS:
-            shin = seg[..., node, :, :]
+            shin = ori[..., node, :, :]
             knee_pos = rel[..., node, :] - (shin @ self.mounts[node][:, None])[..., 0]
-            thigh = blend(hinged_segment(knee_pos - self.offsets[hip], shin[..., :, 0], self.offsets_np[knee],
-                                         np.array([1.0, 0.0, 0.0])), rot_g[..., hip, :, :])
+            thigh = self.blend(hinged_segment(knee_pos - off[hip], shin[..., :, 0], self.offsets_np[knee],
+                                              np.array([1.0, 0.0, 0.0])), new[hip])
             new[hip], new[knee] = thigh, thigh.transpose(-1, -2) @ shin
         for node, shoulder, elbow, collar in self.ARMS:
-            forearm = seg[..., node, :, :]
+            collar_rot = spine[9] @ new[collar]
+            shoulder_pos = at[9] + (spine[9] @ off[collar][:, None])[..., 0] + (collar_rot @ off[shoulder][:, None])[..., 0]
+            forearm = ori[..., node, :, :]
             elbow_pos = rel[..., node, :] - (forearm @ self.mounts[node][:, None])[..., 0]
-            upper = blend(hinged_segment(elbow_pos - pos[..., shoulder, :], forearm[..., :, 1], self.offsets_np[elbow],
-                                         np.array([0.0, 1.0, 0.0])), rot_g[..., shoulder, :, :])
-            new[shoulder] = rot_g[..., collar, :, :].transpose(-1, -2) @ upper
+            upper = self.blend(hinged_segment(elbow_pos - shoulder_pos, forearm[..., :, 1], self.offsets_np[elbow],
+                                              np.array([0.0, 1.0, 0.0])), collar_rot @ new[shoulder])
+            new[shoulder] = collar_rot.transpose(-1, -2) @ upper
             new[elbow] = upper.transpose(-1, -2) @ forearm
         return torch.stack(new, -3)
+
+    def blend(self, ik: torch.Tensor, decoder: torch.Tensor) -> torch.Tensor:
+        """The closed form's rotation and the decoder's, mixed by `limb_ik` in 6D (first two columns)."""
+        if self.weight >= 1.0:
+            return ik
+        a = self.weight
+        cols = (a * ik[..., :2] + (1.0 - a) * decoder[..., :2]).transpose(-1, -2)
+        return rot6d_to_rotmat(cols.reshape(*ik.shape[:-2], 6))
 
 
 # --- the network ---------------------------------------------------------------------------------
