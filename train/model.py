@@ -132,14 +132,23 @@ def rotmat_to_quat_wxyz(m: torch.Tensor) -> torch.Tensor:
     return torch.where(q[..., :1] < 0, -q, q)
 
 
-def forward_kinematics(rot_local: torch.Tensor, offsets: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """(..., 24, 3, 3) local rotations -> global rotations and joint positions (pelvis at 0)."""
-    rot_g, pos = [rot_local[..., 0, :, :]], [torch.zeros_like(rot_local[..., 0, :, 0])]
-    for j in range(1, N_JOINTS):
+def forward_kinematics(rot_local: torch.Tensor, offsets: torch.Tensor,
+                       joints: tuple[int, ...] | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    """(..., 24, 3, 3) local rotations -> global rotations and joint positions (pelvis at 0),
+    of every joint or of `joints` only, in that order (then only their chains are computed:
+    the browser pays for every graph node)."""
+    keys = range(N_JOINTS) if joints is None else joints
+    need = set()
+    for j in keys:
+        while j >= 0:
+            need.add(j)
+            j = PARENTS[j]
+    rot_g, pos = {0: rot_local[..., 0, :, :]}, {0: torch.zeros_like(rot_local[..., 0, :, 0])}
+    for j in sorted(need - {0}):  # parents come before their children in SMPL order
         p = PARENTS[j]
-        rot_g.append(rot_g[p] @ rot_local[..., j, :, :])
-        pos.append(pos[p] + (rot_g[p] @ offsets[j, :, None])[..., 0])
-    return torch.stack(rot_g, -3), torch.stack(pos, -2)  # (..., 24, 3, 3), (..., 24, 3)
+        rot_g[j] = rot_g[p] @ rot_local[..., j, :, :]
+        pos[j] = pos[p] + (rot_g[p] @ offsets[j, :, None])[..., 0]
+    return torch.stack([rot_g[j] for j in keys], -3), torch.stack([pos[j] for j in keys], -2)
 
 
 # --- input features --------------------------------------------------------------------------
@@ -386,8 +395,7 @@ class TranslationIntegrator(nn.Module):
 
     def forward(self, rot_local, contact_prob, vel_root, trans, prev_feet, has_prev):
         b, t = contact_prob.shape[:2]
-        _, pos = forward_kinematics(rot_local, self.offsets)  # (B, T, 24, 3) world axes, pelvis at 0
-        feet = pos[..., list(FOOT_JOINTS), :]  # (B, T, 2, 3)
+        _, feet = forward_kinematics(rot_local, self.offsets, FOOT_JOINTS)  # (B, T, 2, 3) world axes, pelvis at 0
         prev = torch.cat([prev_feet[:, None], feet], 1)[:, :t]  # (B, T, 2, 3) feet one frame earlier
         later = (torch.arange(t, device=feet.device) > 0).to(feet.dtype)[None, :, None]  # (1, T, 1)
         valid = torch.maximum(has_prev[:, None], later)  # (B, T, 1): a previous foot position exists
