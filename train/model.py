@@ -409,17 +409,17 @@ class TranslationIntegrator(nn.Module):
 
 
 def hinged_segment(bone: torch.Tensor, hinge: torch.Tensor, rest_bone: np.ndarray, rest_hinge: np.ndarray) -> torch.Tensor:
-    """(..., 3, 3) global rotation of a segment whose bone points along `bone` (..., 3) and
-    whose hinge axis, shared with the child segment it bends against, is `hinge` (..., 3),
-    from their rest directions: the frame (hinge, bone, hinge x bone) at rest mapped onto
-    the same frame now."""
-    u0 = rest_bone / np.linalg.norm(rest_bone)
-    h0 = rest_hinge - (rest_hinge @ u0) * u0
-    h0 = h0 / np.linalg.norm(h0)
-    rest = torch.as_tensor(np.stack([h0, u0, np.cross(h0, u0)], -1), dtype=bone.dtype, device=bone.device)
+    """(..., S, 3, 3) global rotations of S segments whose bones point along `bone` (..., S, 3)
+    and whose hinge axes, shared with the child segment each bends against, are `hinge`
+    (..., S, 3), from their rest directions (S, 3): the frame (hinge, bone, hinge x bone) at
+    rest mapped onto the same frame now."""
+    u0 = rest_bone / np.linalg.norm(rest_bone, axis=-1, keepdims=True)
+    h0 = rest_hinge - (rest_hinge * u0).sum(-1, keepdims=True) * u0
+    h0 = h0 / np.linalg.norm(h0, axis=-1, keepdims=True)
+    rest = torch.as_tensor(np.stack([h0, u0, np.cross(h0, u0)], -1), dtype=bone.dtype, device=bone.device)  # (S, 3, 3)
     u = F.normalize(bone, dim=-1)
     h = F.normalize(hinge - (hinge * u).sum(-1, keepdim=True) * u, dim=-1)
-    return torch.stack([h, u, cross(h, u)], -1) @ rest.T
+    return torch.stack([h, u, cross(h, u)], -1) @ rest.transpose(-1, -2)
 
 
 class AnalyticLimbs(nn.Module):
@@ -451,31 +451,35 @@ class AnalyticLimbs(nn.Module):
     def forward(self, rot_local: torch.Tensor, leaf: torch.Tensor, ori: torch.Tensor) -> torch.Tensor:
         """rot_local (B, T, 24, 3, 3) with the root global; leaf (B, T, 5, 3) node positions in
         the root frame relative to the pelvis node; ori (B, T, 6, 3, 3) as the input (leaves
-        root-relative). Returns rot_local with hips, knees, shoulders and elbows replaced."""
+        root-relative). Returns rot_local with hips, knees, shoulders and elbows replaced.
+        Both sides at once, and the spine only as far as the shoulders: the browser pays for
+        every graph node."""
+        off, mounts = self.offsets, self.mounts
+        rel = leaf + mounts[5]  # nodes relative to the pelvis joint (root frame: the pelvis mount unturned)
+        mat_vec = lambda m, v: (m @ v[..., None])[..., 0]  # noqa: E731
+        (leg_nodes, hips, knees), (arm_nodes, shoulders, elbows, collars) = (list(c) for c in zip(*self.LEGS)), \
+            (list(c) for c in zip(*self.ARMS))
+        # Legs: knee joint = node less its mount on the shin; thigh from the hip to it.
+        shin = ori[..., leg_nodes, :, :]  # (B, T, 2, 3, 3)
+        knee_pos = rel[..., leg_nodes, :] - mat_vec(shin, mounts[leg_nodes])
+        thigh = self.blend(hinged_segment(knee_pos - off[hips], shin[..., :, 0], self.offsets_np[knees],
+                                          np.tile([1.0, 0.0, 0.0], (2, 1))), rot_local[..., hips, :, :])
+        # Arms: the shoulders placed by the decoder's spine and collars.
+        g3 = rot_local[..., 3, :, :]
+        g6 = g3 @ rot_local[..., 6, :, :]
+        g9 = g6 @ rot_local[..., 9, :, :]
+        chest = off[3] + mat_vec(g3, off[6]) + mat_vec(g6, off[9])  # (B, T, 3): the spine3 joint
+        collar_rot = g9[..., None, :, :] @ rot_local[..., collars, :, :]  # (B, T, 2, 3, 3)
+        shoulder_pos = chest[..., None, :] + mat_vec(g9[..., None, :, :], off[collars]) + mat_vec(collar_rot, off[shoulders])
+        forearm = ori[..., arm_nodes, :, :]
+        elbow_pos = rel[..., arm_nodes, :] - mat_vec(forearm, mounts[arm_nodes])
+        upper = self.blend(hinged_segment(elbow_pos - shoulder_pos, forearm[..., :, 1], self.offsets_np[elbows],
+                                          np.tile([0.0, 1.0, 0.0], (2, 1))), collar_rot @ rot_local[..., shoulders, :, :])
         new = list(rot_local.unbind(-3))
-        off = self.offsets
-        # The spine and collars, root frame, only as far as the shoulders: the browser pays
-        # for every graph node, and a full 24-joint FK here doubled the model's time a frame.
-        spine = {3: new[3]}
-        spine[6] = spine[3] @ new[6]
-        spine[9] = spine[6] @ new[9]
-        at = {9: off[3] + (spine[3] @ off[6][:, None])[..., 0] + (spine[6] @ off[9][:, None])[..., 0]}
-        rel = leaf + self.mounts[5]  # nodes relative to the pelvis joint (root frame: the pelvis mount unturned)
-        for node, hip, knee in self.LEGS:
-            shin = ori[..., node, :, :]
-            knee_pos = rel[..., node, :] - (shin @ self.mounts[node][:, None])[..., 0]
-            thigh = self.blend(hinged_segment(knee_pos - off[hip], shin[..., :, 0], self.offsets_np[knee],
-                                              np.array([1.0, 0.0, 0.0])), new[hip])
-            new[hip], new[knee] = thigh, thigh.transpose(-1, -2) @ shin
-        for node, shoulder, elbow, collar in self.ARMS:
-            collar_rot = spine[9] @ new[collar]
-            shoulder_pos = at[9] + (spine[9] @ off[collar][:, None])[..., 0] + (collar_rot @ off[shoulder][:, None])[..., 0]
-            forearm = ori[..., node, :, :]
-            elbow_pos = rel[..., node, :] - (forearm @ self.mounts[node][:, None])[..., 0]
-            upper = self.blend(hinged_segment(elbow_pos - shoulder_pos, forearm[..., :, 1], self.offsets_np[elbow],
-                                              np.array([0.0, 1.0, 0.0])), collar_rot @ new[shoulder])
-            new[shoulder] = collar_rot.transpose(-1, -2) @ upper
-            new[elbow] = upper.transpose(-1, -2) @ forearm
+        for joints, rots in ((hips, thigh), (knees, thigh.transpose(-1, -2) @ shin),
+                             (shoulders, collar_rot.transpose(-1, -2) @ upper), (elbows, upper.transpose(-1, -2) @ forearm)):
+            for side, r in enumerate(rots.unbind(-3)):
+                new[joints[side]] = r
         return torch.stack(new, -3)
 
     def blend(self, ik: torch.Tensor, decoder: torch.Tensor) -> torch.Tensor:
