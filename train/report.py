@@ -391,12 +391,14 @@ def render_card(res: dict, runs: Path, sidecar: dict, stage1: Path | None = None
         w = {**w, "how": f"{w['steps']:,} steps"}
     gcn = ("a distance-aware GCN branch that corrects the LSTM's positions to the distances"
            if sidecar.get("model_args", {}).get("gcn_prior") else "a distance-aware GCN branch")
+    limbs = (" Hips and shoulders then follow the leaf positions in closed form, knees and elbows the nodes' own "
+             "orientations (`model.AnalyticLimbs`)." if sidecar.get("model_args", {}).get("limb_ik", 0) > 0 else "")
     lines = [
         "# Model card: `uip.onnx`", "",
         f"The Ultra Inertial Poser network (paper §3.3; `train/model.py`): an LSTM branch and {gcn} "
         "give the five leaf sensors' positions, fused by each leaf's own acceleration (Eq. 8); a kinematics "
         "decoder gives 15 reduced joints' local rotations (6D), the root velocity and foot contacts; translation "
-        "is integrated from contacts and velocity. Causal, streaming: one ONNX step takes any number of frames "
+        f"is integrated from contacts and velocity.{limbs} Causal, streaming: one ONNX step takes any number of frames "
         "with its recurrent state in and out (`uip.json` lists inputs, outputs and state).", "",
         "| | |", "|---|---|",
         f"| parameters | {sidecar['params']:,} |",
