@@ -433,9 +433,9 @@ class AnalyticLimbs(nn.Module):
     gives the elbow, and the upper arm runs from the shoulder joint (placed by the
     decoder's spine and collars) to it, hinged (y) with the forearm. Knee and elbow then
     follow exactly from the blended thigh or upper arm and the measured shin or forearm.
-    The decoder, an LSTM, does not learn this geometry: on validation clips its hips are
-    12.9 deg off, the same closed form from the true positions 6.4 deg; shoulders 28.2
-    against 8.9 (18.2 with the spine at rest). All lengths in the input's distance unit
+    The decoder, an LSTM, does not learn this geometry: with it, true leaf positions take
+    IMU only's test SIP error from 25.0 to 14.4 deg (`evaluate --robustness`,
+    `true_leaf_positions`; docs/results/pose.md says what they did without). All lengths in the input's distance unit
     (the canonical body divided by its own head-pelvis normaliser)."""
 
     LEGS = ((2, 1, 4), (3, 2, 5))  # (node, hip joint, knee joint)
@@ -452,29 +452,27 @@ class AnalyticLimbs(nn.Module):
         """rot_local (B, T, 24, 3, 3) with the root global; leaf (B, T, 5, 3) node positions in
         the root frame relative to the pelvis node; ori (B, T, 6, 3, 3) as the input (leaves
         root-relative). Returns rot_local with hips, knees, shoulders and elbows replaced.
-        Both sides at once, and the spine only as far as the shoulders: the browser pays for
+        Both sides at once, and the chains only as far as the shoulders: the browser pays for
         every graph node."""
         off, mounts = self.offsets, self.mounts
         rel = leaf + mounts[5]  # nodes relative to the pelvis joint (root frame: the pelvis mount unturned)
         mat_vec = lambda m, v: (m @ v[..., None])[..., 0]  # noqa: E731
-        (leg_nodes, hips, knees), (arm_nodes, shoulders, elbows, collars) = (list(c) for c in zip(*self.LEGS)), \
-            (list(c) for c in zip(*self.ARMS))
+        leg_nodes, hips, knees = (list(c) for c in zip(*self.LEGS))
+        arm_nodes, shoulders, elbows, collars = (list(c) for c in zip(*self.ARMS))
         # Legs: knee joint = node less its mount on the shin; thigh from the hip to it.
         shin = ori[..., leg_nodes, :, :]  # (B, T, 2, 3, 3)
         knee_pos = rel[..., leg_nodes, :] - mat_vec(shin, mounts[leg_nodes])
         thigh = self.blend(hinged_segment(knee_pos - off[hips], shin[..., :, 0], self.offsets_np[knees],
                                           np.tile([1.0, 0.0, 0.0], (2, 1))), rot_local[..., hips, :, :])
-        # Arms: the shoulders placed by the decoder's spine and collars.
-        g3 = rot_local[..., 3, :, :]
-        g6 = g3 @ rot_local[..., 6, :, :]
-        g9 = g6 @ rot_local[..., 9, :, :]
-        chest = off[3] + mat_vec(g3, off[6]) + mat_vec(g6, off[9])  # (B, T, 3): the spine3 joint
-        collar_rot = g9[..., None, :, :] @ rot_local[..., collars, :, :]  # (B, T, 2, 3, 3)
-        shoulder_pos = chest[..., None, :] + mat_vec(g9[..., None, :, :], off[collars]) + mat_vec(collar_rot, off[shoulders])
+        # Arms: the shoulders placed by the decoder's spine and collars (root frame: root identity).
+        eye = torch.eye(3, dtype=rot_local.dtype, device=rot_local.device).expand_as(rot_local[..., :1, :, :])
+        chain_rot, chain_pos = forward_kinematics(torch.cat([eye, rot_local[..., 1:, :, :]], -3), off,
+                                                  tuple(collars) + tuple(shoulders))
+        collar_rot, shoulder_pos = chain_rot[..., :2, :, :], chain_pos[..., 2:, :]
         forearm = ori[..., arm_nodes, :, :]
         elbow_pos = rel[..., arm_nodes, :] - mat_vec(forearm, mounts[arm_nodes])
         upper = self.blend(hinged_segment(elbow_pos - shoulder_pos, forearm[..., :, 1], self.offsets_np[elbows],
-                                          np.tile([0.0, 1.0, 0.0], (2, 1))), collar_rot @ rot_local[..., shoulders, :, :])
+                                          np.tile([0.0, 1.0, 0.0], (2, 1))), chain_rot[..., 2:, :, :])
         new = list(rot_local.unbind(-3))
         for joints, rots in ((hips, thigh), (knees, thigh.transpose(-1, -2) @ shin),
                              (shoulders, collar_rot.transpose(-1, -2) @ upper), (elbows, upper.transpose(-1, -2) @ forearm)):

@@ -18,7 +18,7 @@ best_by_val = False  # best.pt is the last validated step: with validation by wh
 balance_contents = True  # each content's share of the windows capped at the median content's (shards.content_shares)
 decoder_truth_prob = 0.5  # half the windows' decoders read the true leaf positions plus noise (model.perturbed_truth)
 # from the start: trained on the LSTM's estimates alone, the decoder learns to ignore positions, which 900 steps of
-# stage 2 did not undo (validation, stage 1 alone: SIP 20.67 -> 19.88 deg with its own LSTM's positions)
+# stage 2 did not undo (docs/results/pose.md, "What the distances buy")
 pos_l2 = 1.0  # L2 on the branch positions beside Eq. 9: its cosine fixes only their direction, and lambda * L1 of
 # the distances was too weak a scale signal for the per-frame GCN in this budget (fused leaf error 0.30 against the
 # LSTM-only models' 0.13 head-pelvis units after 475 steps, 2026-12-19)

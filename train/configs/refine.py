@@ -25,7 +25,7 @@ lr = 3e-4  # stage 1's rate after its first decay: the decoder has to learn to r
 new_lr_scale = 3.3  # new tensors (the DA-GCN, the multilateration weights) at the paper's 1e-3
 lr_decay_epochs = 1000  # constant
 limb_ik = 1.0  # every model's hips and shoulders follow its leaf positions in closed form (model.AnalyticLimbs):
-# validation, stage-2 models of the recipe before, UIP SIP 20.45 -> 16.12 deg, IMU only 20.51 -> 18.11
+# what it buys is in docs/results/pose.md ("What the distances buy")
 pose_smoothing_vs = "imu_only"  # then each model's output low-pass: it may spend half its validation accuracy
 # gain over IMU only on smoothness (train/smoothing.py)
 heading_prob = 0.5  # as full.py
