@@ -135,12 +135,14 @@ def load_checkpoint(run_dir: Path) -> dict:
     return torch.load(path, map_location="cpu", weights_only=False)
 
 
-def checkpoint_predictor(ck: dict, pose_smoothing: float | None = None) -> Predictor:
-    """A loaded checkpoint's model; pose_smoothing overrides the output low-pass it was given."""
+def checkpoint_predictor(ck: dict, pose_smoothing: float | None = None, leaf_smoothing: float | None = None) -> Predictor:
+    """A loaded checkpoint's model; pose_smoothing and leaf_smoothing override the low-passes
+    it was given (train/smoothing.py)."""
     import torch
 
     from train.model import ModelConfig, UIPModel
-    args = ck["model_args"] if pose_smoothing is None else {**ck["model_args"], "pose_smoothing": pose_smoothing}
+    args = {**ck["model_args"], **{k: v for k, v in (("pose_smoothing", pose_smoothing), ("leaf_smoothing", leaf_smoothing))
+                                   if v is not None}}
     model = UIPModel(ModelConfig(**args)).eval()
     model.load_state_dict(ck["model"])
 
@@ -148,7 +150,7 @@ def checkpoint_predictor(ck: dict, pose_smoothing: float | None = None) -> Predi
     def predict(x: np.ndarray):
         out, _ = model(torch.as_tensor(x, dtype=torch.float32)[None])
         return out["rot_local"][0].double().numpy(), out["root_pos"][0].double().numpy()
-    predict.pose_smoothing = model.cfg.pose_smoothing
+    predict.pose_smoothing, predict.leaf_smoothing = model.cfg.pose_smoothing, model.cfg.leaf_smoothing
     return predict
 
 
@@ -233,6 +235,7 @@ def onnx_predictor(onnx_path: Path, chunk: int = 8) -> Predictor:
             s = {st["name"]: named[st["output"]] for st in states}
         return quat_wxyz_to_rotmat(np.concatenate(quats).astype(np.float64)), np.concatenate(roots).astype(np.float64)
     predict.pose_smoothing = sidecar["model_args"].get("pose_smoothing", 0.0)
+    predict.leaf_smoothing = sidecar["model_args"].get("leaf_smoothing", 0.0)
     return predict
 
 
@@ -345,6 +348,7 @@ def main(argv: list[str] | None = None) -> dict:
         predict = onnx_predictor(a.model / f"{kind}.onnx") if a.model else checkpoint_predictor(ck)
         res = evaluate(predict, clips, body=body)
         res["pose_smoothing"] = predict.pose_smoothing  # the output low-pass these figures are with
+        res["leaf_smoothing"] = predict.leaf_smoothing  # ... and the leaf correction's
         if robust or variants:
             # Per-clip figures are kept for the distance-noise rows: the targets compare those pairwise.
             keep = lambda name, k: not (k.startswith("acc_") or k == "groups" or  # noqa: E731

@@ -67,6 +67,9 @@ class ModelConfig:
     acc_scale: float = 1.0 / 30.0  # accelerations are multiplied by this inside the nets only
     limb_ik: float = 0.0  # weight of the closed-form hips and shoulders (AnalyticLimbs) against the decoder's; 0 = none.
     # Not trained with: chosen after training on validation clips (train/smoothing.py), any kind
+    leaf_smoothing: float = 0.0  # UIP: causal low-pass factor on the distances' correction of the leaf positions
+    # (fused - LSTM) that the decoder and the closed-form limbs read; 0 = none. Not trained with, as limb_ik
+    leaf_window: int = 60  # ... frames of it kept
     contact_low: float = 0.5  # stance-foot probability where foot-based translation starts
     contact_high: float = 0.9  # ... and where it takes over fully from the root velocity
 
@@ -88,16 +91,24 @@ def effective_args(args: dict) -> dict:
             unused |= {"corr_smoothing", "corr_window"}
         if a["geo_steps"] == 0:
             unused |= {"geo_steps", "geo_prior_weight"}
-    unused |= {"pose_smoothing", "pose_window", "limb_ik"}  # set after training: post-steps, no weights
+    unused |= {"pose_smoothing", "pose_window", "limb_ik", "leaf_smoothing", "leaf_window"}  # set after training: post-steps, no weights
     return {k: v for k, v in a.items() if k not in unused}
 
 
 # --- rotations (torch, exportable to ONNX) -------------------------------------------------
 def cross(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    """a x b over the last axis, written out: ONNX has no Cross op."""
-    return torch.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
-                        a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
-                        a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], -1)
+    """a x b over the last axis: ONNX has no Cross op; as gathers of the cyclic shifts it is
+    seven graph nodes (the browser pays per node), written out per component nineteen."""
+    return take(a, -1, _NEXT) * take(b, -1, _PREV) - take(a, -1, _PREV) * take(b, -1, _NEXT)
+
+
+_NEXT, _PREV = [1, 2, 0], [2, 0, 1]  # (a x b)_k = a_{k+1} b_{k+2} - a_{k+2} b_{k+1}
+
+
+def take(x: torch.Tensor, dim: int, index: list[int]) -> torch.Tensor:
+    """x's entries `index` along `dim`: one ONNX Gather, where indexing with a list exports
+    as GatherND between transposes."""
+    return torch.index_select(x, dim, torch.tensor(index, device=x.device))
 
 
 def rot6d_to_rotmat(x: torch.Tensor) -> torch.Tensor:
@@ -137,18 +148,30 @@ def forward_kinematics(rot_local: torch.Tensor, offsets: torch.Tensor,
     """(..., 24, 3, 3) local rotations -> global rotations and joint positions (pelvis at 0),
     of every joint or of `joints` only, in that order (then only their chains are computed:
     the browser pays for every graph node)."""
-    keys = range(N_JOINTS) if joints is None else joints
-    need = set()
-    for j in keys:
-        while j >= 0:
-            need.add(j)
-            j = PARENTS[j]
-    rot_g, pos = {0: rot_local[..., 0, :, :]}, {0: torch.zeros_like(rot_local[..., 0, :, 0])}
-    for j in sorted(need - {0}):  # parents come before their children in SMPL order
-        p = PARENTS[j]
-        rot_g[j] = rot_g[p] @ rot_local[..., j, :, :]
-        pos[j] = pos[p] + (rot_g[p] @ offsets[j, :, None])[..., 0]
-    return torch.stack([rot_g[j] for j in keys], -3), torch.stack([pos[j] for j in keys], -2)
+    keys = list(range(N_JOINTS) if joints is None else joints)
+    depth = {0: 0}
+    for j in sorted({a for j in keys for a in ancestors(j)} - {0}):  # parents come before children in SMPL order
+        depth[j] = depth[PARENTS[j]] + 1
+    # One level of the tree at a time, all its joints in one product.
+    levels = [[j for j in depth if depth[j] == d] for d in range(max(depth.values()) + 1)]
+    rots, poss = [rot_local[..., :1, :, :]], [torch.zeros_like(rot_local[..., :1, :, 0])]
+    for d in range(1, len(levels)):
+        parent = [levels[d - 1].index(PARENTS[j]) for j in levels[d]]
+        rot_p = take(rots[-1], -3, parent)
+        rots.append(rot_p @ take(rot_local, -3, levels[d]))
+        poss.append(take(poss[-1], -2, parent) + (rot_p @ take(offsets, 0, levels[d])[..., None])[..., 0])
+    order = [j for level in levels for j in level]
+    pick = [order.index(j) for j in keys]
+    return take(torch.cat(rots, -3), -3, pick), take(torch.cat(poss, -2), -2, pick)
+
+
+def ancestors(j: int) -> list[int]:
+    """j and its parents up to the pelvis."""
+    out = []
+    while j >= 0:
+        out.append(j)
+        j = PARENTS[j]
+    return out
 
 
 # --- input features --------------------------------------------------------------------------
@@ -336,10 +359,14 @@ class CausalSmoother(nn.Module):
     """Causal low-pass: the weighted mean of the last W values with weights alpha^age,
     normalised (an exponential moving average cut off after W frames, so that streaming
     needs a fixed-size state). State (B, W-1, C): the previous W-1 values, zeros at the
-    start. Used twice:
+    start. Used three times:
     - on the DA-GCN's correction (`corr_smoothing`): what it is for changes slowly (a
       limb's length, a node's heading error), the distance noise it passes on changes
       from frame to frame;
+    - for the same reason on the whole correction the distances make to the LSTM's leaf
+      positions (`leaf_smoothing`, UIP, after training), multilateration included, before
+      the decoder and the closed-form limbs read them: the limbs pass position noise
+      straight on as jitter, and the correction's slow part is what carries the accuracy;
     - on the decoder's joint rotations (`pose_smoothing`), as orthonormal 6D columns: the
       zero history then only scales the first frames' means, which Gram-Schmidt undoes,
       so the start needs no special case."""
@@ -447,6 +474,9 @@ class AnalyticLimbs(nn.Module):
         self.offsets_np = offsets_m / normaliser_m
         self.register_buffer("offsets", torch.tensor(self.offsets_np, dtype=torch.float32), persistent=False)
         self.register_buffer("mounts", torch.tensor(mounts_m / normaliser_m, dtype=torch.float32), persistent=False)
+        replaced = [j for c in (1, 2) for j in (self.LEGS[0][c], self.LEGS[1][c])] + \
+                   [j for c in (1, 2) for j in (self.ARMS[0][c], self.ARMS[1][c])]  # hips, knees, shoulders, elbows
+        self.pick = [N_JOINTS + replaced.index(j) if j in replaced else j for j in range(N_JOINTS)]
 
     def forward(self, rot_local: torch.Tensor, leaf: torch.Tensor, ori: torch.Tensor) -> torch.Tensor:
         """rot_local (B, T, 24, 3, 3) with the root global; leaf (B, T, 5, 3) node positions in
@@ -460,25 +490,22 @@ class AnalyticLimbs(nn.Module):
         leg_nodes, hips, knees = (list(c) for c in zip(*self.LEGS))
         arm_nodes, shoulders, elbows, collars = (list(c) for c in zip(*self.ARMS))
         # Legs: knee joint = node less its mount on the shin; thigh from the hip to it.
-        shin = ori[..., leg_nodes, :, :]  # (B, T, 2, 3, 3)
-        knee_pos = rel[..., leg_nodes, :] - mat_vec(shin, mounts[leg_nodes])
-        thigh = self.blend(hinged_segment(knee_pos - off[hips], shin[..., :, 0], self.offsets_np[knees],
-                                          np.tile([1.0, 0.0, 0.0], (2, 1))), rot_local[..., hips, :, :])
+        shin = take(ori, -3, leg_nodes)  # (B, T, 2, 3, 3)
+        knee_pos = take(rel, -2, leg_nodes) - mat_vec(shin, take(mounts, 0, leg_nodes))
+        thigh = self.blend(hinged_segment(knee_pos - take(off, 0, hips), shin[..., :, 0], self.offsets_np[knees],
+                                          np.tile([1.0, 0.0, 0.0], (2, 1))), take(rot_local, -3, hips))
         # Arms: the shoulders placed by the decoder's spine and collars (root frame: root identity).
         eye = torch.eye(3, dtype=rot_local.dtype, device=rot_local.device).expand_as(rot_local[..., :1, :, :])
         chain_rot, chain_pos = forward_kinematics(torch.cat([eye, rot_local[..., 1:, :, :]], -3), off,
                                                   tuple(collars) + tuple(shoulders))
         collar_rot, shoulder_pos = chain_rot[..., :2, :, :], chain_pos[..., 2:, :]
-        forearm = ori[..., arm_nodes, :, :]
-        elbow_pos = rel[..., arm_nodes, :] - mat_vec(forearm, mounts[arm_nodes])
+        forearm = take(ori, -3, arm_nodes)
+        elbow_pos = take(rel, -2, arm_nodes) - mat_vec(forearm, take(mounts, 0, arm_nodes))
         upper = self.blend(hinged_segment(elbow_pos - shoulder_pos, forearm[..., :, 1], self.offsets_np[elbows],
                                           np.tile([0.0, 1.0, 0.0], (2, 1))), chain_rot[..., 2:, :, :])
-        new = list(rot_local.unbind(-3))
-        for joints, rots in ((hips, thigh), (knees, thigh.transpose(-1, -2) @ shin),
-                             (shoulders, collar_rot.transpose(-1, -2) @ upper), (elbows, upper.transpose(-1, -2) @ forearm)):
-            for side, r in enumerate(rots.unbind(-3)):
-                new[joints[side]] = r
-        return torch.stack(new, -3)
+        new = torch.cat([rot_local, thigh, thigh.transpose(-1, -2) @ shin, collar_rot.transpose(-1, -2) @ upper,
+                         upper.transpose(-1, -2) @ forearm], -3)  # (B, T, 24 + 8, 3, 3)
+        return take(new, -3, self.pick)
 
     def blend(self, ik: torch.Tensor, decoder: torch.Tensor) -> torch.Tensor:
         """The closed form's rotation and the decoder's, mixed by `limb_ik` in 6D (first two columns)."""
@@ -510,6 +537,8 @@ class UIPModel(nn.Module):
         body = load_body()
         self.translation = TranslationIntegrator(cfg, body.offsets_m)
         self.limbs = (AnalyticLimbs(cfg, body.offsets_m, body.mount_m, tpose_normaliser_m(body)) if cfg.limb_ik > 0 else None)
+        self.leaf_smoother = (CausalSmoother(3 * N_LEAVES, cfg.leaf_smoothing, cfg.leaf_window)
+                              if cfg.leaf_smoothing > 0 and self.kind == ModelKind.UIP else None)
 
     def state_spec(self, batch: int = 1) -> dict[str, tuple[int, ...]]:
         """Name -> shape of every recurrent state tensor, in the ONNX input order."""
@@ -519,6 +548,8 @@ class UIPModel(nn.Module):
             spec["gate_hist"] = (batch, self.cfg.gate_window - 1, N_LEAVES)
         if self.corr_smoother is not None:
             spec["corr_hist"] = (batch, self.cfg.corr_window - 1, 3 * N_LEAVES)
+        if self.leaf_smoother is not None:
+            spec["leaf_hist"] = (batch, self.cfg.leaf_window - 1, 3 * N_LEAVES)
         if self.pose_smoother is not None:
             spec["pose_hist"] = (batch, self.cfg.pose_window - 1, 6 * N_REDUCED)
         spec.update(trans=(batch, 3), prev_feet=(batch, 2, 3), has_prev=(batch, 1))
@@ -562,6 +593,10 @@ class UIPModel(nn.Module):
         # Kinematics decoder. Positions are detached: each module learns from its own loss
         # (the paper trains the modules separately) yet sees the branch's real errors.
         dec_pos = out["p_fused"] if decoder_input is None else decoder_input(out["p_fused"].detach())
+        if self.leaf_smoother is not None:  # the distances' correction of P_t, low-passed (CausalSmoother)
+            assert decoder_input is None, "leaf_smoothing is chosen after training (train/smoothing.py), not trained with"
+            corr, new["leaf_hist"] = self.leaf_smoother((dec_pos - p_t).detach().reshape(b, t, -1), s["leaf_hist"])
+            dec_pos = p_t.detach() + corr.reshape(b, t, N_LEAVES, 3)
         dec_in = [dec_pos.detach().reshape(b, t, -1), imu] + ([e_pairs] if self.decoder_distances else [])
         y, new["dec_h"], new["dec_c"] = self.decoder(torch.cat(dec_in, -1), s["dec_h"], s["dec_c"])
         rot_reduced = rot6d_to_rotmat(y[..., :6 * N_REDUCED].reshape(b, t, N_REDUCED, 6))  # (B, T, 15, 3, 3)
@@ -571,27 +606,30 @@ class UIPModel(nn.Module):
         # Full local pose: root = pelvis sensor's global orientation, unobserved joints identity;
         # then the closed-form limbs and the output low-pass, neither trained with (the
         # rotation loss reads the decoder's own `rot_reduced`).
-        eye = torch.eye(3, device=x.device, dtype=x.dtype).expand(b, t, 3, 3)
-        rots = [eye] * N_JOINTS
-        rots[0] = ori[..., ROOT_SENSOR, :].reshape(b, t, 3, 3)  # row-major 3x3
-        for k, j in enumerate(REDUCED_JOINTS):
-            rots[j] = rot_reduced[..., k, :, :]
+        # Each joint picked from [root, the 15 reduced, identity] in one gather (the browser pays per graph node).
+        eye = torch.eye(3, device=x.device, dtype=x.dtype).expand(b, t, 1, 3, 3)
+        root = ori[..., ROOT_SENSOR, :].reshape(b, t, 1, 3, 3)  # row-major 3x3
+        rot_local = take(torch.cat([root, rot_reduced, eye], 2), 2, _JOINT_FROM)  # (B, T, 24, 3, 3)
         if self.limbs is not None:
-            rots = list(self.limbs(torch.stack(rots, 2), dec_pos.detach(), ori.reshape(b, t, N_SENSORS, 3, 3)).unbind(2))
+            rot_local = self.limbs(rot_local, dec_pos.detach(), ori.reshape(b, t, N_SENSORS, 3, 3))
         if self.pose_smoother is not None:  # low-pass the rotations' orthonormal first two columns
-            red = torch.stack([rots[j] for j in REDUCED_JOINTS], 2)  # (B, T, 15, 3, 3)
+            red = take(rot_local, 2, list(REDUCED_JOINTS))  # (B, T, 15, 3, 3)
             cols = red[..., :2].transpose(-1, -2).reshape(b, t, -1)  # (B, T, 90): column 1, column 2 per joint
             cols, new["pose_hist"] = self.pose_smoother(cols, s["pose_hist"])
-            for k, r in enumerate(rot6d_to_rotmat(cols.reshape(b, t, N_REDUCED, 6)).unbind(2)):
-                rots[REDUCED_JOINTS[k]] = r
-        rot_local = torch.stack(rots, 2)  # (B, T, 24, 3, 3)
+            smoothed = rot6d_to_rotmat(cols.reshape(b, t, N_REDUCED, 6))
+            rot_local = take(torch.cat([rot_local, smoothed], 2), 2, _REDUCED_REPLACED)
 
         contact_prob = torch.sigmoid(contact_logit)
         delta, root_pos, new["trans"], new["prev_feet"], new["has_prev"] = self.translation(
             rot_local, contact_prob, vel_root, s["trans"], s["prev_feet"], s["has_prev"])
-        out.update(rot_reduced=rot_reduced, rot_local=rot_local, vel_root=vel_root, contact_logit=contact_logit,
+        out.update(p_read=dec_pos.detach(), rot_reduced=rot_reduced, rot_local=rot_local, vel_root=vel_root, contact_logit=contact_logit,
                    contact_prob=contact_prob, root_delta=delta, root_pos=root_pos)
         return out, {k: new[k] for k in self.state_spec(b)}
+
+
+_JOINT_FROM = [0 if j == 0 else 1 + REDUCED_JOINTS.index(j) if j in REDUCED_JOINTS else 1 + N_REDUCED
+               for j in range(N_JOINTS)]  # index into [root, reduced..., identity]
+_REDUCED_REPLACED = [N_JOINTS + REDUCED_JOINTS.index(j) if j in REDUCED_JOINTS else j for j in range(N_JOINTS)]
 
 
 def perturbed_truth(target: torch.Tensor, estimate: torch.Tensor, prob: float, noise: float) -> torch.Tensor:

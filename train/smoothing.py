@@ -1,4 +1,6 @@
-"""Chooses each model's output low-pass (`ModelConfig.pose_smoothing`) on validation clips.
+"""Chooses each model's low-passes on validation clips: UIP's on the distances' correction of
+its leaf positions (`ModelConfig.leaf_smoothing`), then every model's on its output
+(`ModelConfig.pose_smoothing`).
 
     python -m train.smoothing --runs train/runs/refine [--reference imu_only]
 
@@ -17,9 +19,17 @@ nothing (usually none). The errors grow with alpha, so the grid is walked upward
 stops at the first alpha over the limit. The validation clips are the training run's
 (`shards.split_train_val`, same seed), run as whole sequences.
 
-Writes alpha into each model's best.pt `model_args` (evaluate and export read it there)
-and every alpha tried, with its validation figures, into best.pt's `pose_smoothing_rule`
-and `<run>/smoothing.json`. Running it again recomputes the same choice.
+Before that, for a model with a distance correction (UIP): the low-pass on the correction
+the distances make to the LSTM's leaf positions, by a stricter rule, since it is meant to
+cost nothing: the strongest factor of LEAF_GRID at which its validation SIP and position
+errors both stay at or below those without it. The distance noise in that correction
+changes from frame to frame and the LSTM error it corrects slowly, so up to a point this
+makes the model both smoother and more accurate; `own` above is then the model with it.
+
+Writes both into each model's best.pt `model_args` (evaluate and export read them there)
+and every factor tried, with its validation figures, into best.pt's `pose_smoothing_rule`
+and `<run>/smoothing.json` (the leaf choice under "leaf"). Running it again recomputes
+the same choice.
 """
 
 from __future__ import annotations
@@ -38,15 +48,46 @@ from train.shards import EVAL_KEYS, Clip, load_split, split_train_val
 
 REPO = Path(__file__).resolve().parents[1]
 GRID = tuple(round(0.01 * i, 2) for i in range(91))  # 0 .. 0.9
+LEAF_GRID = tuple(round(0.05 * i, 2) for i in range(20))  # 0 .. 0.95
 SHARE = 0.5  # of the accuracy gain over the reference that smoothing may spend
 LIMITED = ("sip_err_deg", "pos_err_cm")
 
 
-def figures(ck: dict, alpha: float, clips: list[Clip], body) -> dict[str, float]:
+def figures(ck: dict, alpha: float, clips: list[Clip], body, leaf: float | None = None) -> dict[str, float]:
     """SIP error, position error and jitter of a checkpoint with the output low-pass set to
-    alpha (train.evaluate, each clip one causal sequence)."""
-    res = evaluate(checkpoint_predictor(ck, alpha), clips, body=body)
+    alpha and the leaf correction's to `leaf` (None: as it is; train.evaluate, each clip one
+    causal sequence)."""
+    res = evaluate(checkpoint_predictor(ck, alpha, leaf), clips, body=body)
     return {k: res[k] for k in FIGURES}
+
+
+def choose_leaf(tried: dict[float, dict]) -> float:
+    """The strongest factor of `tried` (ascending, from 0) at which no LIMITED figure exceeds
+    its value without the low-pass."""
+    best = 0.0
+    for factor, f in sorted(tried.items()):
+        if any(f[k] > tried[0.0][k] for k in LIMITED):
+            break
+        best = factor
+    return best
+
+
+def select_leaf(ck: dict, clips: list[Clip], body) -> dict:
+    """Runs the leaf rule on a UIP checkpoint, sets its `leaf_smoothing`; returns the record."""
+    tried = {0.0: figures(ck, 0.0, clips, body, 0.0)}
+    for factor in LEAF_GRID[1:]:
+        tried[factor] = figures(ck, 0.0, clips, body, factor)
+        if choose_leaf(tried) != factor:
+            break
+    factor = choose_leaf(tried)
+    ck["model_args"]["leaf_smoothing"] = factor
+    f0, f = tried[0.0], tried[factor]
+    print(f"[{ck['model_args']['kind']}] leaf correction low-pass {factor}: validation SIP {f0['sip_err_deg']:.3f} -> "
+          f"{f['sip_err_deg']:.3f} deg, pos {f0['pos_err_cm']:.3f} -> {f['pos_err_cm']:.3f} cm, jitter "
+          f"{f0['jitter_km_s3']:.4f} -> {f['jitter_km_s3']:.4f} km/s3 (no output low-pass)", flush=True)
+    return {"rule": f"strongest factor in {LEAF_GRID[0]}..{LEAF_GRID[-1]} (step 0.05) whose validation SIP and "
+                    "position errors stay at or below those without it (no output low-pass)",
+            "chosen": factor, "tried": {str(a): v for a, v in tried.items()}}
 
 
 def choose(tried: dict[float, dict], reference: dict[str, float]) -> float:
@@ -68,7 +109,9 @@ def select(run_root: Path, kinds: list[str], reference: str, clips: list[Clip]) 
     ref = figures(cks[reference], 0.0, clips, body)
     chosen = {}
     for kind in kinds:
-        ck, tried = cks[kind], {0.0: ref if kind == reference else figures(cks[kind], 0.0, clips, body)}
+        ck = cks[kind]
+        leaf = select_leaf(ck, clips, body) if ck["model_args"]["kind"] == "uip" else None
+        tried = {0.0: ref if kind == reference else figures(ck, 0.0, clips, body)}
         for alpha in GRID[1:]:
             tried[alpha] = figures(ck, alpha, clips, body)
             if choose(tried, ref) != alpha:
@@ -79,7 +122,8 @@ def select(run_root: Path, kinds: list[str], reference: str, clips: list[Clip]) 
                         f"errors stay within own + {SHARE} x max(0, {reference} - own)",
                 "reference": reference, "reference_unsmoothed": ref, "validation_clips": len(clips),
                 "validation_frames": int(sum(c.frames for c in clips)), "chosen": alpha,
-                "grid_end_reached": alpha == GRID[-1], "tried": {str(a): f for a, f in tried.items()}}
+                "grid_end_reached": alpha == GRID[-1], "tried": {str(a): f for a, f in tried.items()},
+                **({"leaf": leaf} if leaf else {})}
         ck["model_args"]["pose_smoothing"] = alpha
         ck["pose_smoothing_rule"] = rule
         torch.save(ck, run_root / kind / "best.pt")

@@ -244,6 +244,33 @@ def test_smoothed_correction_streams_like_the_sequence_and_is_the_causal_weighte
 
 
 
+def test_leaf_smoothing_low_passes_the_distances_correction_and_streams_like_the_sequence(clip):
+    """leaf_smoothing (UIP, after training): the positions the decoder and the limbs read are
+    P_t plus the alpha^age-weighted mean of the last W corrections P_fused - P_t (zeros before
+    the start), the same streamed frame by frame; the weights are the unsmoothed model's."""
+    torch.manual_seed(0)
+    raw = tiny_model("uip", gcn_prior=True, geo_steps=3, limb_ik=1.0).double()
+    smooth = UIPModel(ModelConfig(**{**raw.cfg.__dict__, "leaf_smoothing": 0.7, "leaf_window": 6})).double().eval()
+    smooth.load_state_dict(raw.state_dict())
+    assert smooth.state_spec(1)["leaf_hist"] == (1, 5, 15) and "leaf_hist" not in raw.state_spec(1)
+    x = as_input(clip, 40).double()
+    seq, seq_state, frames, state = sequence_and_stream(smooth, x)
+    for key in ("p_read", "rot_local", "root_pos"):
+        assert torch.allclose(seq[key], torch.cat([f[key] for f in frames], 1), atol=1e-10), key
+    assert torch.allclose(seq_state["leaf_hist"], state["leaf_hist"], atol=1e-12)
+    with torch.no_grad():
+        ref, _ = raw(x)
+    assert torch.equal(ref["p_read"], ref["p_fused"]) and torch.equal(seq["p_fused"], ref["p_fused"])
+    corr = torch.cat([torch.zeros(1, 5, 5, 3, dtype=torch.float64), ref["p_fused"] - ref["p_lstm"]], 1)
+    w = 0.7 ** torch.arange(5, -1, -1, dtype=torch.float64)
+    for t in (2, 20):  # before and after the window fills
+        expect = ref["p_lstm"][0, t] + (w[:, None, None] * corr[0, t:t + 6]).sum(0) / w.sum()
+        assert torch.allclose(seq["p_read"][0, t], expect, atol=1e-10)
+    jerk = lambda p: (p[:, 3:] - 3 * p[:, 2:-1] + 3 * p[:, 1:-2] - p[:, :-3]).norm(dim=-1).mean()  # noqa: E731
+    assert jerk(seq["p_read"] - seq["p_lstm"]) < 0.5 * jerk(ref["p_fused"] - ref["p_lstm"])
+    assert not torch.allclose(seq["rot_local"], ref["rot_local"])  # the limbs and the decoder read it
+
+
 @pytest.mark.parametrize("kind", ["imu_only", "uip"])
 def test_pose_smoothing_streams_like_the_sequence_and_low_passes_the_rotations(kind, clip):
     """pose_smoothing: each output rotation is Gram-Schmidt of the alpha^age-weighted mean of

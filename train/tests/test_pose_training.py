@@ -226,6 +226,11 @@ def test_two_stage_training_warm_starts_stage_two_from_stage_one(tiny_run, tmp_p
         assert rule["chosen"] in smoothing.GRID and "0.0" in rule["tried"] and rule["validation_frames"] > 0
         assert f"[{run.name}] output low-pass alpha {rule['chosen']}" in out
         assert torch.load(run / "ckpt.pt", weights_only=False)["model_args"]["pose_smoothing"] == 0.0  # resumes as trained
+        leaf = rule.get("leaf")  # UIP's leaf correction low-pass, chosen first
+        assert (leaf is not None) == (run.name == "uip")
+        if leaf:
+            assert best["model_args"]["leaf_smoothing"] == leaf["chosen"] in smoothing.LEAF_GRID and "0.0" in leaf["tried"]
+            assert f"[uip] leaf correction low-pass {leaf['chosen']}" in out
 
 
 def test_pose_smoothing_rule_spends_half_the_gain():
@@ -240,3 +245,12 @@ def test_pose_smoothing_rule_spends_half_the_gain():
     worse = {0.0: curve(10.5, 5.2), 0.1: curve(10.5, 5.2), 0.2: curve(10.6, 5.2)}
     assert smoothing.choose(worse, ref) == 0.1  # no gain: only what costs nothing
     assert smoothing.choose({0.0: ref, 0.1: curve(10.01, 5.0)}, ref) == 0.0
+
+
+def test_leaf_smoothing_rule_costs_nothing():
+    """smoothing.choose_leaf: the strongest factor at which neither SIP nor position error
+    exceeds its value without the low-pass; the walk stops at the first that does."""
+    curve = lambda sip, pos: {"sip_err_deg": sip, "pos_err_cm": pos, "jitter_km_s3": 0.0}  # noqa: E731
+    tried = {0.0: curve(9.0, 4.8), 0.05: curve(8.9, 4.79), 0.1: curve(8.95, 4.8), 0.15: curve(9.01, 4.7), 0.2: curve(8.9, 4.7)}
+    assert smoothing.choose_leaf(tried) == 0.1  # 0.15 is over on SIP: 0.2 is not looked at
+    assert smoothing.choose_leaf({0.0: curve(9.0, 4.8), 0.05: curve(8.9, 4.81)}) == 0.0
