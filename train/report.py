@@ -90,6 +90,19 @@ def smoothing_section(models: dict, runs: Path) -> list[str]:
                        f"{f0['pos_err_cm']:.3f} → {f['pos_err_cm']:.3f} | {f0['jitter_km_s3']:.4f} → {f['jitter_km_s3']:.4f} | "
                        f"{1000 * r['chosen'] / (1 - r['chosen']) / 60:.1f} ms |")
         out.append("")
+        for kind, r in rules.items():
+            if "leaf" not in r:
+                continue
+            lf = r["leaf"]
+            f0, f = lf["tried"]["0.0"], lf["tried"][str(lf["chosen"])]
+            out += [f"Before it, {NAMES[kind].split(' (')[0]}'s leaf positions: the correction the distances make to its "
+                    "LSTM's estimate (multilateration and DA-GCN) passes the same kind of low-pass before the decoder and "
+                    "the closed-form limbs read it (`leaf_smoothing`, 60 frames kept), chosen first by a stricter rule: the "
+                    "strongest factor (steps of 0.05) at which the validation SIP and position errors stay at or below "
+                    f"those without it. Factor {lf['chosen']:.2f}, no output low-pass: SIP {f0['sip_err_deg']:.3f} → "
+                    f"{f['sip_err_deg']:.3f}°, position {f0['pos_err_cm']:.3f} → {f['pos_err_cm']:.3f} cm, jitter "
+                    f"{f0['jitter_km_s3']:.4f} → {f['jitter_km_s3']:.4f} km/s³ (the rows above start from it). The "
+                    "distance noise in that correction changes from frame to frame, the LSTM error it corrects slowly.", ""]
     if fronts:
         alphas = list(next(iter(fronts.values())))
         kinds = [k for k in ("uip", "no_gcn", "imu_only") if k in fronts]
@@ -406,8 +419,10 @@ def render_card(res: dict, runs: Path, sidecar: dict, stage1: Path | None = None
         "6 root-frame orientations, 15 distances over the T-pose head-pelvis distance at the entered body height; NaN = not measured) |",
         "| output | 24 SMPL-order local joint rotations (quaternions), pelvis position, foot contact probabilities |",
         f"| ONNX | opset {sidecar['opset']}, onnxruntime-web wasm backend in the app |",
-        f"| output low-pass | α = {sidecar.get('model_args', {}).get('pose_smoothing', 0.0):.2f} per frame on the joint "
-        "rotations, in the file (chosen on validation clips, `train/smoothing.py`) |",
+        f"| low-passes | α = {sidecar.get('model_args', {}).get('leaf_smoothing', 0.0):.2f} per frame on the distances' "
+        "correction of the leaf positions (what the decoder and the limbs read), "
+        f"α = {sidecar.get('model_args', {}).get('pose_smoothing', 0.0):.2f} on the output joint "
+        "rotations, both in the file (chosen on validation clips, `train/smoothing.py`) |",
         f"| training | `python -m train.train --config train/configs/full.py` ({w['how']}, "
         f"{w['wall_s'] / 60:.0f} min on a 2-core CPU, seed 1337) |" if w else
         f"| training | `python -m train.train --config train/configs/full.py` (seed 1337; this file is the best-validation "

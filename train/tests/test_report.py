@@ -1,7 +1,9 @@
 """The model card says where the shipped model beats its IMU-only baseline and where not."""
 
+import json
 from pathlib import Path
 
+from train import report
 from train.report import render_card
 
 SIDECAR = {"params": 1000, "fps": 60, "opset": 18, "git": "abc", "model_args": {"gcn_prior": True}}
@@ -59,3 +61,17 @@ def test_translation_section_per_content_and_sources():
     assert "| bandai:bow | 0.40 / — | 0.40 / — |" in text
     assert "| true foot contacts | 0.700 | 1.300 |" in text
     assert translation_section({"uip": {"groups": {"cmu:01": {"sip_err_deg": 20.0}}}}) == []
+
+
+def test_smoothing_section_gives_both_low_passes(tmp_path: Path):
+    """The output low-pass table per model, and UIP's leaf-correction low-pass with the
+    validation figures its rule walked (smoothing.json, `leaf`)."""
+    fig = lambda sip, pos, jit: {"sip_err_deg": sip, "pos_err_cm": pos, "jitter_km_s3": jit}  # noqa: E731
+    rule = {"chosen": 0.3, "validation_clips": 4, "validation_frames": 1000,
+            "tried": {"0.0": fig(15.7, 5.9, 0.83), "0.3": fig(15.9, 6.0, 0.5)},
+            "leaf": {"chosen": 0.8, "tried": {"0.0": fig(15.8, 5.94, 2.8), "0.8": fig(15.7, 5.92, 0.83)}}}
+    (tmp_path / "uip").mkdir()
+    (tmp_path / "uip" / "smoothing.json").write_text(json.dumps(rule))
+    text = "\n".join(report.smoothing_section({}, tmp_path))
+    assert "| UIP (ours) | 0.30 | 15.700 → 15.900 | 5.900 → 6.000 | 0.8300 → 0.5000 |" in text
+    assert "Factor 0.80, no output low-pass: SIP 15.800 → 15.700°, position 5.940 → 5.920 cm, jitter 2.8000 → 0.8300" in text
