@@ -593,10 +593,11 @@ class UIPModel(nn.Module):
         # Kinematics decoder. Positions are detached: each module learns from its own loss
         # (the paper trains the modules separately) yet sees the branch's real errors.
         dec_pos = out["p_fused"] if decoder_input is None else decoder_input(out["p_fused"].detach())
-        if self.leaf_smoother is not None:  # the distances' correction of P_t, low-passed (CausalSmoother)
-            assert decoder_input is None, "leaf_smoothing is chosen after training (train/smoothing.py), not trained with"
+        if self.leaf_smoother is not None and decoder_input is None:  # the distances' correction of P_t, low-passed
             corr, new["leaf_hist"] = self.leaf_smoother((dec_pos - p_t).detach().reshape(b, t, -1), s["leaf_hist"])
             dec_pos = p_t.detach() + corr.reshape(b, t, N_LEAVES, 3)
+        elif self.leaf_smoother is not None:  # positions given from outside (evaluate's true ones) are read as they are
+            new["leaf_hist"] = s["leaf_hist"]
         dec_in = [dec_pos.detach().reshape(b, t, -1), imu] + ([e_pairs] if self.decoder_distances else [])
         y, new["dec_h"], new["dec_c"] = self.decoder(torch.cat(dec_in, -1), s["dec_h"], s["dec_c"])
         rot_reduced = rot6d_to_rotmat(y[..., :6 * N_REDUCED].reshape(b, t, N_REDUCED, 6))  # (B, T, 15, 3, 3)

@@ -284,7 +284,9 @@ def render(res: dict, onnx: dict | None, runs: Path, out_path: Path, stage1: Pat
     if any("pose_smoothing" in m for m in models.values()):
         out += ["Each model with its output low-pass (below; α " + ", ".join(
             f"{NAMES[k].split(' (')[0]} {models[k].get('pose_smoothing', 0.0):.2f}" for k in ("uip", "no_gcn", "imu_only")
-            if k in models) + ").", ""]
+            if k in models) + ")" + "".join(
+            f"; {NAMES[k].split(' (')[0]}'s leaf positions with their distance correction low-passed, factor "
+            f"{models[k]['leaf_smoothing']:.2f}" for k in models if models[k].get("leaf_smoothing")) + ".", ""]
     gt = next(iter(models.values()))
     if "jitter_gt_km_s3" in gt:
         out += [f"The ground truth's own jitter (same joints, same formula): {gt['jitter_gt_km_s3']:.3f} km/s³ overall, "

@@ -269,6 +269,9 @@ def test_leaf_smoothing_low_passes_the_distances_correction_and_streams_like_the
     jerk = lambda p: (p[:, 3:] - 3 * p[:, 2:-1] + 3 * p[:, 1:-2] - p[:, :-3]).norm(dim=-1).mean()  # noqa: E731
     assert jerk(seq["p_read"] - seq["p_lstm"]) < 0.5 * jerk(ref["p_fused"] - ref["p_lstm"])
     assert not torch.allclose(seq["rot_local"], ref["rot_local"])  # the limbs and the decoder read it
+    with torch.no_grad():  # positions given from outside (evaluate's true ones) are read as they are
+        given, _ = smooth(x, decoder_input=lambda est: est + 0.1)
+    assert torch.allclose(given["p_read"], ref["p_fused"] + 0.1, atol=1e-12)
 
 
 @pytest.mark.parametrize("kind", ["imu_only", "uip"])
