@@ -231,10 +231,10 @@ test('stream out: uip relay -> python-osc gets the app pose as VMC and VRChat OS
   console.log(`replay: ${replayed().length} VMC frames of the recording; largest rotation difference from the clip ${worstReplay.toExponential(2)}`);
   assert.ok(worstReplay <= 1e-4);
   await page.click('#source-demo');
+  await until(page, () => document.querySelector('[data-testid=source-state]')?.dataset.kind === 'demo', null, { what: 'demo running again' });
   await until(page, () => (window.uip?.avatar.poses ?? 0) > 5, null, { timeout: 30_000, what: 'demo poses again' });
 
   // The receiver dies: capture goes on, the panel says nobody is listening.
-  const posesBefore = await page.evaluate(() => window.uip.avatar.poses);
   receiver.child.kill('SIGKILL');
   await until(page, () => document.querySelectorAll('[data-testid=stream-outputs] li[data-receiver=refused]').length === 2, null, { what: 'panel: no receiver' });
   console.log(`receiver killed: ${await page.getByTestId('stream-outputs').textContent()}`);
@@ -242,6 +242,9 @@ test('stream out: uip relay -> python-osc gets the app pose as VMC and VRChat OS
   relay.child.kill('SIGKILL');
   await until(page, () => document.querySelector('[data-testid=stream-state]')?.dataset.state === 'reconnecting', null, { what: 'panel: relay gone' });
   console.log(`relay killed: ${await page.getByTestId('stream-state').textContent()}`);
+  // Counted from here: the avatar's count restarts with each source, and the replay's
+  // last poses may still be counted until the demo's first arrive.
+  const posesBefore = await page.evaluate(() => window.uip.avatar.poses);
   await page.waitForTimeout(1500);
   const posesAfter = await page.evaluate(() => window.uip.avatar.poses);
   assert.ok(posesAfter > posesBefore + 30, `capture stalled: ${posesBefore} -> ${posesAfter} poses`);
