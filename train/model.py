@@ -460,12 +460,15 @@ class AnalyticLimbs(nn.Module):
     gives the elbow, and the upper arm runs from the shoulder joint (placed by the
     decoder's spine and collars) to it, hinged (y) with the forearm. Knee and elbow then
     follow exactly from the blended thigh or upper arm and the measured shin or forearm.
+    Before the arms, the decoder's spine is swung so that its head joint points where the
+    head node (less its mount) is: the shoulders hang from it.
     The decoder, an LSTM, does not learn this geometry: with it, true leaf positions take
     IMU only's test SIP error from 25.0 to 14.4 deg (`evaluate --robustness`,
     `true_leaf_positions`; docs/results/pose.md says what they did without). All lengths in the input's distance unit
     (the canonical body divided by its own head-pelvis normaliser)."""
 
     LEGS = ((2, 1, 4), (3, 2, 5))  # (node, hip joint, knee joint)
+    SPINE, HEAD_JOINT, HEAD_NODE = (3, 6, 9), 15, 4  # spine1-3, head
     ARMS = ((0, 16, 18, 13), (1, 17, 19, 14))  # (node, shoulder joint, elbow joint, collar joint)
 
     def __init__(self, cfg: ModelConfig, offsets_m: np.ndarray, mounts_m: np.ndarray, normaliser_m: float):
@@ -477,6 +480,7 @@ class AnalyticLimbs(nn.Module):
         replaced = [j for c in (1, 2) for j in (self.LEGS[0][c], self.LEGS[1][c])] + \
                    [j for c in (1, 2) for j in (self.ARMS[0][c], self.ARMS[1][c])]  # hips, knees, shoulders, elbows
         self.pick = [N_JOINTS + replaced.index(j) if j in replaced else j for j in range(N_JOINTS)]
+        self.spine_pick = [N_JOINTS + self.SPINE.index(j) if j in self.SPINE else j for j in range(N_JOINTS)]
 
     def forward(self, rot_local: torch.Tensor, leaf: torch.Tensor, ori: torch.Tensor) -> torch.Tensor:
         """rot_local (B, T, 24, 3, 3) with the root global; leaf (B, T, 5, 3) node positions in
@@ -494,8 +498,11 @@ class AnalyticLimbs(nn.Module):
         knee_pos = take(rel, -2, leg_nodes) - mat_vec(shin, take(mounts, 0, leg_nodes))
         thigh = self.blend(hinged_segment(knee_pos - take(off, 0, hips), shin[..., :, 0], self.offsets_np[knees],
                                           np.tile([1.0, 0.0, 0.0], (2, 1))), take(rot_local, -3, hips))
-        # Arms: the shoulders placed by the decoder's spine and collars (root frame: root identity).
+        # Spine: the decoder's, swung so that its head joint points where the head node is.
         eye = torch.eye(3, dtype=rot_local.dtype, device=rot_local.device).expand_as(rot_local[..., :1, :, :])
+        rot_local = self.swung_spine(rot_local, torch.cat([eye, rot_local[..., 1:, :, :]], -3),
+                                     rel[..., self.HEAD_NODE, :] - mat_vec(ori[..., self.HEAD_NODE, :, :], mounts[self.HEAD_NODE]))
+        # Arms: the shoulders placed by that spine and the decoder's collars (root frame: root identity).
         chain_rot, chain_pos = forward_kinematics(torch.cat([eye, rot_local[..., 1:, :, :]], -3), off,
                                                   tuple(collars) + tuple(shoulders))
         collar_rot, shoulder_pos = chain_rot[..., :2, :, :], chain_pos[..., 2:, :]
@@ -506,6 +513,32 @@ class AnalyticLimbs(nn.Module):
         new = torch.cat([rot_local, thigh, thigh.transpose(-1, -2) @ shin, collar_rot.transpose(-1, -2) @ upper,
                          upper.transpose(-1, -2) @ forearm], -3)  # (B, T, 24 + 8, 3, 3)
         return take(new, -3, self.pick)
+
+    def swung_spine(self, rot_local: torch.Tensor, chain: torch.Tensor, head: torch.Tensor) -> torch.Tensor:
+        """rot_local with the spine joints turned, each by a third of the swing that takes the
+        decoder's spine1 -> head joint direction onto spine1 -> `head` (B, T, 3), about the
+        same root-frame axis at each joint's own place (so the bend spreads over the spine,
+        and the direction moves most of the way, not all: the turns higher up swing less of
+        the spine); `chain` is rot_local with the root identity. The decoder bends the spine from the IMUs alone; the head node's position,
+        fitted to the distances, says where the top of it is. Twist about that direction and
+        the collars stay the decoder's."""
+        spine = list(self.SPINE)
+        rot_g, pos = forward_kinematics(chain, self.offsets, (0, *spine[:-1], self.HEAD_JOINT))
+        top = pos[..., -1, :] - self.offsets[spine[0]]  # spine1 joint -> head joint (spine1 sits at its rest offset)
+        a, b = F.normalize(top, dim=-1), F.normalize(head - self.offsets[spine[0]], dim=-1)
+        normal = cross(a, b)
+        angle = torch.atan2(normal.norm(dim=-1), (a * b).sum(-1)) / len(spine)  # (B, T)
+        k = F.normalize(normal, dim=-1)
+        zero = torch.zeros_like(angle)
+        kx = torch.stack([zero, -k[..., 2], k[..., 1], k[..., 2], zero, -k[..., 0], -k[..., 1], k[..., 0], zero],
+                         -1).reshape(*angle.shape, 3, 3)
+        turn = (torch.eye(3, dtype=a.dtype, device=a.device) + torch.sin(angle)[..., None, None] * kx
+                + (1.0 - torch.cos(angle))[..., None, None] * (kx @ kx))[..., None, :, :]  # Rodrigues, (B, T, 1, 3, 3)
+        parent = rot_g[..., :-1, :, :]  # globals of each spine joint's parent, before the turn
+        # Turning joint j and all above it by `turn` about its own place, joint after joint,
+        # leaves each joint's new local rotation parent^T turn parent local (the parents' own turns cancel).
+        turned = parent.transpose(-1, -2) @ turn @ parent @ take(rot_local, -3, spine)
+        return take(torch.cat([rot_local, turned], -3), -3, self.spine_pick)
 
     def blend(self, ik: torch.Tensor, decoder: torch.Tensor) -> torch.Tensor:
         """The closed form's rotation and the decoder's, mixed by `limb_ik` in 6D (first two columns)."""

@@ -429,3 +429,36 @@ def test_analytic_limbs_recover_thighs_and_upper_arms_from_true_positions():
     assert (to_truth > 0.1).all() and (to_decoder > 0.1).all()
     apart = angle(local[:, 1], decoder[:, 1])
     assert (to_truth < apart).all() and (to_decoder < apart).all()
+
+
+def test_analytic_limbs_swing_the_spine_towards_the_head_node():
+    """The decoder's spine bent wrong: AnalyticLimbs turns spine1-3 so that the spine1 ->
+    head joint direction comes close to the one the head node's true position gives, keeps
+    the spine's twist about it, and leaves a spine that already points there as it is."""
+    from train.body.skeleton import forward_kinematics, load_body, sensor_mounts, tpose_normaliser_m
+    from train.layout import SENSOR_JOINTS
+    from train.model import AnalyticLimbs
+    rng = np.random.default_rng(5)
+    body = load_body()
+    t = 30
+    local = axis_angle_to_rotmat(rng.normal(scale=0.3, size=(t, 24, 3)))
+    local[:, 0] = np.eye(3)
+    rot_g, pos = forward_kinematics(local, body)
+    mounts = sensor_mounts(rot_g, pos, body)
+    n = tpose_normaliser_m(body)
+    leaf = torch.tensor((mounts[:, :5] - mounts[:, 5:]) / n, dtype=torch.float64)[None]
+    ori = torch.tensor(rot_g[:, list(SENSOR_JOINTS)], dtype=torch.float64)[None]
+    limbs = AnalyticLimbs(ModelConfig(limb_ik=1.0), body.offsets_m, body.mount_m, n).double()
+    direction = lambda l: (lambda p: (p[:, 15] - p[:, 3]) / np.linalg.norm(p[:, 15] - p[:, 3], axis=-1, keepdims=True))(  # noqa: E731
+        forward_kinematics(l, body)[1])
+    truth = direction(local)
+    same = limbs(torch.tensor(local)[None], leaf, ori)[0].numpy()
+    assert np.abs(same[:, [3, 6, 9]] - local[:, [3, 6, 9]]).max() < 1e-6
+    bent = local.copy()
+    for j in (3, 6, 9):
+        bent[:, j] = axis_angle_to_rotmat(rng.normal(scale=0.25, size=(t, 3))) @ local[:, j]
+    out = limbs(torch.tensor(bent)[None], leaf, ori)[0].numpy()
+    before = np.degrees(np.arccos(np.clip((direction(bent) * truth).sum(-1), -1, 1)))
+    after = np.degrees(np.arccos(np.clip((direction(out) * truth).sum(-1), -1, 1)))
+    assert before.mean() > 10 and after.mean() < 0.4 * before.mean(), (before.mean(), after.mean())  # a third at each of three places: most of the way
+    assert np.allclose(out[:, [12, 13, 14, 15]], bent[:, [12, 13, 14, 15]])  # neck, collars and head: the decoder's
