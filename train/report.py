@@ -406,8 +406,8 @@ def render_card(res: dict, runs: Path, sidecar: dict, stage1: Path | None = None
         w = {**w, "how": f"{w['steps']:,} steps"}
     gcn = ("a distance-aware GCN branch that corrects the LSTM's positions to the distances"
            if sidecar.get("model_args", {}).get("gcn_prior") else "a distance-aware GCN branch")
-    limbs = (" Hips and shoulders then follow the leaf positions in closed form, knees and elbows the nodes' own "
-             "orientations (`model.AnalyticLimbs`)." if sidecar.get("model_args", {}).get("limb_ik", 0) > 0 else "")
+    limbs = (" The spine is swung towards the head node's position, hips and shoulders then follow the leaf "
+             "positions in closed form, knees and elbows the nodes' own orientations (`model.AnalyticLimbs`)." if sidecar.get("model_args", {}).get("limb_ik", 0) > 0 else "")
     lines = [
         "# Model card: `uip.onnx`", "",
         f"The Ultra Inertial Poser network (paper §3.3; `train/model.py`): an LSTM branch and {gcn} "
