@@ -463,7 +463,7 @@ class AnalyticLimbs(nn.Module):
     Before the arms, the decoder's spine is swung so that its head joint points where the
     head node (less its mount) is: the shoulders hang from it.
     The decoder, an LSTM, does not learn this geometry: with it, true leaf positions take
-    IMU only's test SIP error from 25.0 to 14.4 deg (`evaluate --robustness`,
+    IMU only's test SIP error from 24.6 to 12.6 deg (`evaluate --robustness`,
     `true_leaf_positions`; docs/results/pose.md says what they did without). All lengths in the input's distance unit
     (the canonical body divided by its own head-pelvis normaliser)."""
 
