@@ -68,7 +68,7 @@ class ModelConfig:
     limb_ik: float = 0.0  # weight of the closed-form hips and shoulders (AnalyticLimbs) against the decoder's; 0 = none.
     # Not trained with: chosen after training on validation clips (train/smoothing.py), any kind
     leaf_smoothing: float = 0.0  # UIP: causal low-pass factor on the distances' correction of the leaf positions
-    # (fused - LSTM) that the decoder and the closed-form limbs read; 0 = none. Not trained with, as limb_ik
+    # (fused - LSTM) that the decoder and the closed-form limbs read; 0 = none. Chosen after training (train/smoothing.py)
     leaf_window: int = 60  # ... frames of it kept
     contact_low: float = 0.5  # stance-foot probability where foot-based translation starts
     contact_high: float = 0.9  # ... and where it takes over fully from the root velocity
@@ -464,8 +464,8 @@ class AnalyticLimbs(nn.Module):
     head node (less its mount) is: the shoulders hang from it.
     The decoder, an LSTM, does not learn this geometry: with it, true leaf positions take
     IMU only's test SIP error from 24.6 to 12.6 deg (`evaluate --robustness`,
-    `true_leaf_positions`; docs/results/pose.md says what they did without). All lengths in the input's distance unit
-    (the canonical body divided by its own head-pelvis normaliser)."""
+    `true_leaf_positions`; docs/results/pose.md says what they did without). All lengths in
+    the input's distance unit (the canonical body divided by its own head-pelvis normaliser)."""
 
     LEGS = ((2, 1, 4), (3, 2, 5))  # (node, hip joint, knee joint)
     SPINE, HEAD_JOINT, HEAD_NODE = (3, 6, 9), 15, 4  # spine1-3, head
@@ -519,9 +519,9 @@ class AnalyticLimbs(nn.Module):
         decoder's spine1 -> head joint direction onto spine1 -> `head` (B, T, 3), about the
         same root-frame axis at each joint's own place (so the bend spreads over the spine,
         and the direction moves most of the way, not all: the turns higher up swing less of
-        the spine); `chain` is rot_local with the root identity. The decoder bends the spine from the IMUs alone; the head node's position,
-        fitted to the distances, says where the top of it is. Twist about that direction and
-        the collars stay the decoder's."""
+        the spine); `chain` is rot_local with the root identity. The decoder bends the spine
+        from the IMUs alone; the head node's position, fitted to the distances, says where the
+        top of it is. Twist about that direction and the collars stay the decoder's."""
         spine = list(self.SPINE)
         rot_g, pos = forward_kinematics(chain, self.offsets, (0, *spine[:-1], self.HEAD_JOINT))
         top = pos[..., -1, :] - self.offsets[spine[0]]  # spine1 joint -> head joint (spine1 sits at its rest offset)
