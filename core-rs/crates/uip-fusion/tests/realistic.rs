@@ -250,39 +250,39 @@ fn cfg(f: &dyn Fn(&mut uip_fusion::pair_ekf::PairEkfConfig)) -> uip_fusion::pair
 /// The settings `ekf_sweep` compares (edit while tuning).
 fn ekf_variants() -> Vec<EkfVariant> {
     let mut v = vec![("default".to_string(), cfg(&|_| {}))];
-    for prior in [1.5, 2.0, 3.0] {
-        v.push((format!("no acc bias, velocity prior {prior}"), cfg(&|c| { c.acceleration_bias = None; c.velocity_prior_std_mps = Some(prior); })));
+    v.push(("no acceleration bias".into(), cfg(&|c| c.acceleration_bias = None)));
+    for (initial, walk) in [(0.1, 0.01), (0.1, 0.05), (0.2, 0.02)] {
+        v.push((format!("acceleration bias {initial} m/s2, walk {walk}"), cfg(&|c| {
+            c.acceleration_bias = Some(uip_fusion::pair_ekf::BiasModel { initial_std_mps2: initial, random_walk_mps2_per_sqrt_s: walk });
+        })));
     }
-    v.push(("no acc bias, acc std 0.3".into(), cfg(&|c| { c.acceleration_bias = None; c.noise_i.acc_std_mps2 = 0.3; c.noise_j.acc_std_mps2 = 0.3; })));
-    v.push(("no acc bias, acc std 1.0".into(), cfg(&|c| { c.acceleration_bias = None; c.noise_i.acc_std_mps2 = 1.0; c.noise_j.acc_std_mps2 = 1.0; })));
-    for acc in [0.2, 0.3, 0.4] {
-        v.push((format!("acc std {acc}"), cfg(&|c| { c.noise_i.acc_std_mps2 = acc; c.noise_j.acc_std_mps2 = acc; })));
+    for deg in [1.0f64, 2.5, 4.0] {
+        v.push((format!("no acceleration bias, orientation std {deg} deg"), cfg(&|c| {
+            c.acceleration_bias = None;
+            c.noise_i.orientation_std_rad = deg.to_radians();
+            c.noise_j.orientation_std_rad = deg.to_radians();
+        })));
     }
-    for deg in [0.75f64, 1.0] {
-        v.push((format!("orientation std {deg} deg"), cfg(&|c| { c.noise_i.orientation_std_rad = deg.to_radians(); c.noise_j.orientation_std_rad = deg.to_radians(); })));
+    for acc in [0.3, 1.0, 1.5] {
+        v.push((format!("no acceleration bias, acc std {acc}"), cfg(&|c| {
+            c.acceleration_bias = None;
+            c.noise_i.acc_std_mps2 = acc;
+            c.noise_j.acc_std_mps2 = acc;
+        })));
     }
-    v.push(("acc 0.3, orientation 1 deg".into(), cfg(&|c| {
-        c.noise_i.acc_std_mps2 = 0.3; c.noise_j.acc_std_mps2 = 0.3;
-        c.noise_i.orientation_std_rad = 1f64.to_radians(); c.noise_j.orientation_std_rad = 1f64.to_radians();
-    })));
-    v.push(("no disagreement test".into(), cfg(&|c| c.disagreement = None)));
-    for gate in [12.0, 25.0] {
-        v.push((format!("gate {gate}"), cfg(&|c| c.gate_nis = gate)));
+    for cap in [0.1, 0.15, 0.3] {
+        v.push((format!("no acceleration bias, tangential cap {cap}"), cfg(&|c| { c.acceleration_bias = None; c.max_tangential_std_ratio = Some(cap); })));
     }
-    for prior in [0.5, 0.7, 1.5] {
+    for prior in [0.8, 1.2, 1.5] {
+        v.push((format!("no acceleration bias, velocity prior {prior}"), cfg(&|c| { c.acceleration_bias = None; c.velocity_prior_std_mps = Some(prior); })));
+    }
+    v.push(("no acceleration bias, range rate".into(), cfg(&|c| { c.acceleration_bias = None; c.range_rate_from_differences = true; })));
+    for prior in [0.7, 1.5] {
         v.push((format!("velocity prior {prior} m/s"), cfg(&|c| c.velocity_prior_std_mps = Some(prior))));
     }
     v.push(("no velocity prior".into(), cfg(&|c| c.velocity_prior_std_mps = None)));
     v.push(("no tangential cap".into(), cfg(&|c| c.max_tangential_std_ratio = None)));
-    v.push(("no acceleration bias".into(), cfg(&|c| c.acceleration_bias = None)));
-    v.push((
-        "previous defaults".into(),
-        cfg(&|c| {
-            c.disagreement = None;
-            c.velocity_prior_std_mps = Some(0.5);
-            c.gate_nis = 12.0;
-        }),
-    ));
+    v.push(("no disagreement test".into(), cfg(&|c| c.disagreement = None)));
     v.push((
         "paper 6-state".into(),
         cfg(&|c| {
