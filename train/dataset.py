@@ -10,8 +10,9 @@
 For every clip of `../shared/data/mocap/splits.json` (archives read in place with
 `tarfile`), or of the folder `--source DIR`: import onto the canonical body
 (`uip_core.import_bvh` / `import_asf_amc` / `import_smpl`),
-augment (train only: left/right mirror, speed 0.8-1.2x, body height 1.5-2.0 m; mount
-jitter is part of every simulation), simulate what six nodes would emit in the live wire
+augment (train only: left/right mirror, speed 0.8-1.2x, body height 1.5-2.0 m, and with
+`--reverse-fraction F` a share F of the clips played backwards; mount jitter is part of
+every simulation), simulate what six nodes would emit in the live wire
 format with a still T-pose prefix (`uip_core.simulate`), run the real host pipeline on
 it with the same calibration steps a user performs (`uip_core.Pipeline`), and store the
 model inputs with ground truth in the shard format of `docs/dataset.md`.
@@ -82,6 +83,7 @@ class BuildConfig:
     test_height_m: float = 1.75
     speed_range: tuple = (0.8, 1.2)     # train only
     mirror_probability: float = 0.5     # train only
+    reverse_fraction: float = 0.0       # train only: this share of the clips (by name hash) played backwards
     min_clip_s: float = 1.0             # shorter clips are skipped (reported)
     contact_speed_mps: float = 0.1      # foot contact: slower than this ...
     contact_height_m: float = 0.05      # ... and this close to its lowest height in the clip
@@ -97,6 +99,14 @@ def shared_dir() -> Path:
 
 def clip_seed(seed: int, name: str) -> int:
     return zlib.crc32(f"{seed}:{name}".encode()) & 0x7FFF_FFFF
+
+
+def is_reversed(cfg: BuildConfig, name: str) -> bool:
+    """Whether a train clip is played backwards: by a hash of its name, apart from the clip's
+    random stream, so the other augmentations of every clip stay what they are without it.
+    The archives hold almost no backward walking (one CMU clip); a model trained on forward
+    motion alone walks the wrong way when the wearer steps back (docs/results/pose.md)."""
+    return clip_seed(cfg.seed, f"reverse:{name}") < cfg.reverse_fraction * 0x8000_0000
 
 
 # --- reading the archives -------------------------------------------------------------
@@ -333,8 +343,11 @@ def process_clip(job):
         else:
             asf_text, asf_name, amc_text, amc_name = payload
             motion = uip_core.import_asf_amc(asf_text, asf_name, amc_text, amc_name)
-        mirrored, speed, height = False, 1.0, cfg.test_height_m
+        mirrored, speed, height, backwards = False, 1.0, cfg.test_height_m, False
         if split == "train":
+            backwards = is_reversed(cfg, name)
+            if backwards:
+                motion = motion.time_reversed()
             mirrored = bool(rng.random() < cfg.mirror_probability)
             speed = float(rng.uniform(*cfg.speed_range))
             height = float(rng.uniform(*cfg.height_range_m))
@@ -351,7 +364,7 @@ def process_clip(job):
         arrays = targets(motion, sim, frames, normaliser_m, height, cfg)
     except (ValueError, RuntimeError, OSError, KeyError) as e:
         return {"name": name, "reason": str(e)}, None
-    meta = {"name": name, "frames": int(arrays["model_input"].shape[0]), "mirrored": mirrored,
+    meta = {"name": name, "frames": int(arrays["model_input"].shape[0]), "mirrored": mirrored, "reversed": backwards,
             "speed": round(speed, 4), "height_m": round(height, 4), "seed": seed, "skeleton": motion.skeleton,
             "tpose_heading_rad": round(float(sim["tpose_heading_rad"]), 6)}
     return meta, arrays
@@ -667,6 +680,8 @@ def main(argv=None):
     ap.add_argument("--limit", type=int, default=None, help="at most this many clips per split (before --part)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--shard-frames", type=int, default=BuildConfig.shard_frames, help="frames per shard")
+    ap.add_argument("--reverse-fraction", type=float, default=BuildConfig.reverse_fraction,
+                    help="train split: this share of the clips played backwards (0..1)")
     ap.add_argument("--perturb", action="append", default=[],
                     help="robustness test shards: noise=K, nlos_bias=B, drop=F or missing=NODE (repeatable)")
     ap.add_argument("--source", type=Path, default=None, help="a folder of BVH, ASF/AMC and AMASS .npz clips")
@@ -676,7 +691,10 @@ def main(argv=None):
     ap.add_argument("--part", default=None, help="K/N: build only part K of N (clips by name hash)")
     ap.add_argument("--merge", action="store_true", help="merge <out>/<split>-part-K-of-N into <out>/<split>")
     args = ap.parse_args(argv)
+    if not 0.0 <= args.reverse_fraction <= 1.0:
+        ap.error(f"--reverse-fraction {args.reverse_fraction}: must be within 0..1")
     cfg = BuildConfig(seed=args.seed, shard_frames=args.shard_frames)
+    split_cfg = {"train": dataclasses.replace(cfg, reverse_fraction=args.reverse_fraction), "test": cfg}
     part = parse_part(args.part)
     if args.merge and part:
         ap.error("--merge and --part exclude each other")
@@ -711,9 +729,9 @@ def main(argv=None):
         if split not in ("train", "test"):
             ap.error(f"unknown split {split!r}")
         if args.merge:
-            merge_parts(split, args.out, cfg, args.limit, source)
+            merge_parts(split, args.out, split_cfg[split], args.limit, source)
         else:
-            build_split(split, args.out, cfg, args.workers, args.limit, source=source, part=part)
+            build_split(split, args.out, split_cfg[split], args.workers, args.limit, source=source, part=part)
 
 
 if __name__ == "__main__":

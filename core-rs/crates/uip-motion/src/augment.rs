@@ -1,5 +1,5 @@
-//! Training augmentations of an imported [`Motion`]: left/right mirror and playback
-//! speed. Height and mount jitter are the simulator's business (`uip-sim`).
+//! Training augmentations of an imported [`Motion`]: left/right mirror, playback
+//! speed and time reversal. Height and mount jitter are the simulator's business (`uip-sim`).
 
 use glam::{DQuat, DVec3};
 use uip_body::{Joint, JOINT_COUNT};
@@ -72,6 +72,23 @@ impl Motion {
             info: self.info.clone(),
         }
     }
+
+    /// The clip played backwards. A forward walk becomes a backward one: the mocap
+    /// archives hold almost no backward walking, and the root velocity and foot
+    /// contacts learnt from forward walks alone point the wrong way when the wearer
+    /// steps back. Accelerations are even in time and come out the same; the foot
+    /// contacts swap heel strike for toe-off, which the contact labels (speed and height
+    /// per frame) follow.
+    #[must_use]
+    pub fn time_reversed(&self) -> Motion {
+        Motion {
+            fps: self.fps,
+            local_rotations: self.local_rotations.iter().rev().copied().collect(),
+            root_translation: self.root_translation.iter().rev().copied().collect(),
+            source: format!("{} (reversed)", self.source),
+            info: self.info.clone(),
+        }
+    }
 }
 
 #[cfg(test)]
@@ -79,7 +96,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn mirror_twice_is_identity_and_speed_changes_length() {
+    fn mirror_twice_is_identity_reversal_flips_time_and_speed_changes_length() {
         let frames = 120;
         let local_rotations: Vec<[DQuat; JOINT_COUNT]> = (0..frames)
             .map(|k| core::array::from_fn(|j| DQuat::from_euler(glam::EulerRot::XYZ, 0.01 * k as f64, 0.02 * j as f64, 0.3)))
@@ -106,6 +123,11 @@ mod tests {
         let r = Joint::from_name("r_elbow").unwrap().index();
         let mir = m.mirrored();
         assert!(mir.local_rotations[5][l].angle_between(reflect(m.local_rotations[5][r])) < 1e-6);
+        let rev = m.time_reversed();
+        assert_eq!(rev.frames(), frames);
+        assert_eq!(rev.root_translation[0], m.root_translation[frames - 1]);
+        assert!(rev.local_rotations[3][l].angle_between(m.local_rotations[frames - 4][l]) < 1e-12);
+        assert_eq!(rev.time_reversed().root_translation, m.root_translation);
         let fast = m.time_scaled(1.2);
         assert!((fast.frames() as f64 - frames as f64 / 1.2).abs() <= 2.0, "{}", fast.frames());
     }

@@ -236,6 +236,11 @@ impl Motion {
         Motion { inner: self.inner.mirrored() }
     }
 
+    /// Played backwards (frame k becomes frame N-1-k).
+    fn time_reversed(&self) -> Motion {
+        Motion { inner: self.inner.time_reversed() }
+    }
+
     /// Played `speed` times faster, resampled to 60 Hz.
     fn time_scaled(&self, speed: f64) -> PyResult<Motion> {
         if !(speed.is_finite() && (0.1..=10.0).contains(&speed)) {
