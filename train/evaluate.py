@@ -301,7 +301,8 @@ def main(argv: list[str] | None = None) -> dict:
     src = ap.add_mutually_exclusive_group()
     src.add_argument("--runs", type=Path, default=REPO / "train/runs/full", help="training run dir with <model>/best.pt")
     src.add_argument("--model", type=Path, help="dir with exported <model>.onnx + .json (streamed with onnxruntime)")
-    ap.add_argument("--shards", type=Path, default=REPO / "train/data/test", help="test split shards (or builder-perturbed ones)")
+    ap.add_argument("--shards", type=Path, help="test split shards (default train/data/test; or builder-perturbed ones); "
+                    "with --validation, train shards whose validation clips to take (default: the training's own)")
     ap.add_argument("--models", help="comma-separated model kinds (default: all three; with --model, those whose .onnx the dir holds)")
     ap.add_argument("--robustness", action="store_true", help="also the perturbations (distance noise, dropped rounds, missing node, heading drift)")
     ap.add_argument("--frontier", help="comma-separated output low-pass factors: each model's SIP error, position "
@@ -309,7 +310,7 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--variant", action="append", default=[], metavar="NAME=DIR",
                     help="also a robustness row from builder-perturbed shards (e.g. nlos_bias=train/data/test-nlos_bias-0.1)")
     ap.add_argument("--validation", action="store_true", help="the validation clips of the first model's training "
-                    "(its data_dir, val_fraction and seed) instead of --shards")
+                    "(its val_fraction and seed, of its data_dir or of --shards) instead of the test split")
     ap.add_argument("--max-clips", type=int, default=0, help="first N clips only (quick looks; 0: all)")
     ap.add_argument("--json", type=Path, help="write the results here")
     ap.add_argument("--threads", type=int, default=1, help="torch CPU threads (1: see TrainConfig.threads)")
@@ -326,9 +327,10 @@ def main(argv: list[str] | None = None) -> dict:
         if a.model:
             raise SystemExit("--validation reads the training config of a checkpoint: use --runs")
         cfg = load_checkpoint(a.runs / a.models.split(",")[0])["config"]
-        a.shards = REPO / cfg["data_dir"]
+        a.shards = a.shards or REPO / cfg["data_dir"]
         clips = split_train_val(load_split(a.shards, EVAL_KEYS), cfg["val_fraction"], cfg["seed"])[1]
     else:
+        a.shards = a.shards or REPO / "train/data/test"
         clips = load_split(a.shards, EVAL_KEYS)
     clips = clips[:a.max_clips] if a.max_clips else clips
     robust = robustness_inputs(clips) if a.robustness else {}
