@@ -6,9 +6,11 @@
 //! rate, and the one definition of the model's input features. See `ARCHITECTURE.md`.
 
 pub mod bench;
+pub mod body_ekf;
 pub mod calibration;
 pub mod frames;
 pub mod layout;
+mod matrix;
 pub mod orientation;
 pub mod pipeline;
 pub mod pair_ekf;

@@ -54,15 +54,14 @@
 //! A plain velocity decay ([`PairEkfConfig::velocity_damping_time_s`]) is available but
 //! off. `ARCHITECTURE.md` ("UWB and pair EKF") gives the reasons and the figures.
 
-mod matrix;
 mod replay;
 
-pub use matrix::Mat;
+pub use crate::matrix::Mat;
 pub use replay::{ReplayPairEkf, REPLAY_WINDOW_S};
 
 use uip_proto::STANDARD_GRAVITY_MPS2;
 use glam::{DQuat, DVec3};
-use matrix::Vector;
+use crate::matrix::Vector;
 
 /// Size of the filter state `[x_ij, v_ij, b_ij]`.
 pub const STATE_DIM: usize = 9;

@@ -295,6 +295,45 @@ fn ekf_variants() -> Vec<EkfVariant> {
     v
 }
 
+/// The whole-body EKF against the 15 pair filters, outside the pipeline on the same
+/// time line, accelerations and range draws (`common::oracle_body`, `oracle_ekf`):
+/// `UIP_CLIPS=a.bvh,b.bvh [UIP_SEEDS=1,2] cargo test --release -p uip-fusion --test
+/// realistic -- --ignored body_vs_pair --nocapture`. Prints the pooled RMSE per run and
+/// its mean, for the pipeline's accelerations and the true ones.
+#[test]
+#[ignore]
+fn body_vs_pair() {
+    use uip_fusion::body_ekf::BodyEkfConfig;
+    let clips = std::env::var("UIP_CLIPS").expect("UIP_CLIPS");
+    let seeds: Vec<u64> = std::env::var("UIP_SEEDS").unwrap_or_else(|_| "1,2".into()).split(',').map(|s| s.parse().unwrap()).collect();
+    let mut runs = Vec::new();
+    for path in clips.split(',') {
+        let m = import_file(std::path::Path::new(path));
+        for &seed in &seeds {
+            runs.push(run(&m, 1.75, &SimConfig::default(), PipelineConfig::default(), seed));
+        }
+    }
+    let line = |label: &str, v: Vec<(f64, f64)>| {
+        let mean = |f: fn(&(f64, f64)) -> f64| v.iter().map(f).sum::<f64>() / v.len() as f64;
+        let per: Vec<String> = v.iter().map(|x| format!("{:.4}", x.0)).collect();
+        println!("{label:>44}: {:.4} (raw {:.4}) per run {}", mean(|x| x.0), mean(|x| x.1), per.join(" "));
+    };
+    let pair = cfg(&|c| c.gravity_world_mps2 = glam::DVec3::new(0.0, -9.81, 0.0));
+    for acc in [OracleAcc::Pipeline, OracleAcc::Truth] {
+        line(&format!("pair EKFs, {acc:?} acc"), runs.iter().map(|r| oracle_ekf(r, pair, acc, true, 0.0).0).collect());
+        let mut variants = vec![("body EKF".to_string(), BodyEkfConfig::default())];
+        for a in [0.65, 1.5] {
+            variants.push((format!("body EKF, acc std {a}"), BodyEkfConfig { acc_std_mps2: a, ..BodyEkfConfig::default() }));
+        }
+        for prior in [None, Some(2.0)] {
+            variants.push((format!("body EKF, velocity prior {prior:?}"), BodyEkfConfig { velocity_prior_std_mps: prior, ..BodyEkfConfig::default() }));
+        }
+        for (label, c) in variants {
+            line(&format!("{label}, {acc:?} acc"), runs.iter().map(|r| oracle_body(r, c, acc, 0.0)).collect());
+        }
+    }
+}
+
 /// Time series of one pair: `UIP_CLIP=... UIP_SEED=2 UIP_PAIR=6 cargo test ... pair_trace`.
 #[test]
 #[ignore]

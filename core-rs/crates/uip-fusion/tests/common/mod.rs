@@ -427,6 +427,79 @@ pub fn oracle_ekf(run: &Run, config: uip_fusion::pair_ekf::PairEkfConfig, acc: O
     ((rms(&fe), rms(&re)), (rms(&fo), rms(&ro)))
 }
 
+/// [`oracle_ekf`] with one [`uip_fusion::body_ekf::BodyEkf`] for the whole body in place
+/// of the 15 pair filters, on the same time line, accelerations and range draws; its
+/// velocity prior once per ranging round. Returns pooled (filtered, raw) RMSE over all
+/// pairs and frames.
+pub fn oracle_body(run: &Run, config: uip_fusion::body_ekf::BodyEkfConfig, acc: OracleAcc, skip_s: f64) -> (f64, f64) {
+    use rand::{RngExt, SeedableRng};
+    use uip_fusion::body_ekf::BodyEkf;
+    let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+    let normal = rand_distr::Normal::new(0.0, 1.0).unwrap();
+    let t = &run.sim.truth;
+    let dt = 1.0 / t.fps;
+    let start_k = t.prefix.frames;
+    let pelvis = SensorId::Pelvis.index();
+    let mut filter: Option<BodyEkf> = None;
+    let mut raw = [f64::NAN; PAIR_COUNT];
+    let mut ex = t.uwb.iter().filter(|e| e.complete).peekable();
+    let (mut fe, mut re) = (Vec::new(), Vec::new());
+    let align = run.tpose_heading;
+    let frame_acc = |n: usize, time: f64| -> Option<DVec3> {
+        let host = time + run.latency_s[n];
+        let i = run.frames.partition_point(|f| f.time_s <= host);
+        let f = run.frames.get(i.checked_sub(1)?)?;
+        Some(align * f.acc_world[n])
+    };
+    let mut last_round_s = f64::NEG_INFINITY;
+    for k in 1..t.frames.len() {
+        let fr = &t.frames[k];
+        let time = fr.time_s;
+        if k >= start_k.saturating_sub(60) {
+            let a: [DVec3; SENSOR_COUNT] = core::array::from_fn(|n| match acc {
+                OracleAcc::Truth => fr.free_accel_world_mps2[n],
+                OracleAcc::Pipeline => frame_acc(n, time).unwrap_or(fr.free_accel_world_mps2[n]),
+            });
+            match filter.as_mut() {
+                Some(f) => f.predict(dt, &a).unwrap(),
+                None => {
+                    let p = &fr.position_world_m;
+                    filter = BodyEkf::new(&core::array::from_fn(|n| p[n] - p[pelvis]), config).ok();
+                }
+            }
+        }
+        while let Some(e) = ex.peek() {
+            if e.time_s > time {
+                break;
+            }
+            let e = ex.next().unwrap();
+            let z: f64 = rng.sample(normal);
+            let d = e.distance_m + e.bias_m + e.sigma_m * z;
+            raw[e.pair.index()] = d;
+            let var = if e.nlos { 0.083f64.powi(2) } else { 0.051f64.powi(2) };
+            if let Some(f) = filter.as_mut() {
+                let _ = f.update_range(e.pair, d, var);
+                if e.time_s - last_round_s > 0.02 {
+                    let _ = f.apply_velocity_prior();
+                    last_round_s = e.time_s;
+                }
+            }
+        }
+        if time < t.prefix.duration_s + skip_s {
+            continue;
+        }
+        let Some(f) = &filter else { continue };
+        for pair in Pair::all() {
+            let kp = pair.index();
+            if raw[kp].is_finite() {
+                fe.push(f.distance_m(pair) - fr.distance_m[kp]);
+                re.push(raw[kp] - fr.distance_m[kp]);
+            }
+        }
+    }
+    (rms(&fe), rms(&re))
+}
+
 /// RMS over the evaluated frames of the NLOS bias of each pair's latest exchange: what
 /// remains of the raw error once its noise is averaged away (a filter that trusts its
 /// ranges cannot go below it).

@@ -1,6 +1,6 @@
-//! A small fixed-size square matrix for the pair EKF's covariance, and vectors.
+//! A small fixed-size square matrix for the filters' covariances, and vectors.
 //!
-//! Hand-written rather than `nalgebra`: the filter only needs products, transposes,
+//! Hand-written rather than `nalgebra`: the filters only need products, transposes,
 //! outer products and quadratic forms of one fixed size (both measurements are applied
 //! as sequential scalar updates, so nothing is ever inverted), and ~150 lines here cost
 //! far less build time than nalgebra's generic machinery on every target (wasm, PyO3).

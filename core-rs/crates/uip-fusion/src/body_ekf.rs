@@ -1,0 +1,398 @@
+//! One EKF over the whole body: the five other nodes' positions relative to the pelvis
+//! node and their rates, updated by all 15 ranges. An alternative to the 15 pair
+//! filters of [`crate::pair_ekf`], not yet what the pipeline runs.
+//!
+//! # Why
+//! A pair filter observes only the length of its own vector; the vector's direction
+//! comes from double-integrated accelerations, and those carry the nodes' heading errors:
+//! a six-axis node cannot observe heading, and the T-pose leaves a strap's rotation on
+//! its segment in the node's heading, 5–6° on a wrist, which turns its world
+//! acceleration. The 15 distances between six points fix their shape up to a rotation:
+//! 12 of the state's 15 position degrees of freedom are observed at every ranging round,
+//! so acceleration errors no longer pile up in the directions the ranges cannot see.
+//! In the realistic simulation, on three train clips × two seeds with the pipeline's
+//! accelerations and every range fused at its own time, this filter's distances are
+//! 3.5 cm RMSE off against the pair filters' 5.4 cm (raw ranges 8.7 cm;
+//! `tests/realistic.rs`, `body_vs_pair`).
+//!
+//! # Model
+//! State `[p_0 … p_4, v_0 … v_4]` (30, world frame, m and m/s): node k's mount relative
+//! to the pelvis node's, for the sensor order of [`SensorId`] less the pelvis. Predict
+//! with the gravity-free world accelerations, `a_k − a_pelvis`: `p += dt·v + dt²/2·a`,
+//! `v += dt·a`. Each node's acceleration error is white, `σ_a` per axis; the pelvis's
+//! enters every relative acceleration, so `Q` couples all five nodes. A range of pair
+//! (i, j) is `‖p_j − p_i‖` (the pelvis at the origin), a scalar update behind a
+//! Mahalanobis gate. The whole configuration's rotation about the pelvis leaves every
+//! range unchanged and is held only by the accelerations; a zero-mean prior on each
+//! node's relative velocity, once per ranging round, keeps it from drifting (body parts
+//! move back and forth around each other).
+
+use glam::DVec3;
+use uip_proto::{Pair, SensorId, SENSOR_COUNT};
+
+use crate::matrix::{Mat, Vector};
+use crate::pair_ekf::{EkfError, UpdateOutcome, MAX_PREDICT_DT_S};
+
+/// Nodes with a position in the state: all but the pelvis, whose mount is the origin.
+pub const TRACKED: usize = SENSOR_COUNT - 1;
+/// Size of the state `[p_0 … p_4, v_0 … v_4]`.
+pub const STATE_DIM: usize = 6 * TRACKED;
+const VEL: usize = 3 * TRACKED;
+
+type StateVec = Vector<STATE_DIM>;
+
+/// Settings of a [`BodyEkf`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyEkfConfig {
+    /// Per-axis standard deviation of each node's world acceleration error, per step,
+    /// m/s², modelled as white. Default 1.0: mostly the nodes' orientation errors turning
+    /// their accelerations (in the realistic simulation 0.65–1.0 did best, 0.4 and 1.5
+    /// 0.2–0.7 cm worse).
+    pub acc_std_mps2: f64,
+    /// Standard deviation of the zero-mean prior on each axis of each node's relative
+    /// velocity, m/s, applied by [`BodyEkf::apply_velocity_prior`]; `None` for none.
+    /// Default 1.0 (2.0 did as well, none 0.1–0.2 cm worse).
+    pub velocity_prior_std_mps: Option<f64>,
+    /// Mahalanobis gate on a range's normalised innovation squared (1 dof). Default 50
+    /// (7σ): gross outliers only.
+    pub gate_nis: f64,
+    /// Initial per-axis position uncertainty, m (the wearer's T-pose against the body
+    /// model's).
+    pub initial_position_std_m: f64,
+    /// Initial per-axis velocity uncertainty, m/s (standing still).
+    pub initial_velocity_std_mps: f64,
+}
+
+impl Default for BodyEkfConfig {
+    fn default() -> Self {
+        BodyEkfConfig {
+            acc_std_mps2: 1.0,
+            velocity_prior_std_mps: Some(1.0),
+            gate_nis: 50.0,
+            initial_position_std_m: 0.1,
+            initial_velocity_std_mps: 0.1,
+        }
+    }
+}
+
+/// The EKF of the whole body's node geometry (module docs).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BodyEkf {
+    config: BodyEkfConfig,
+    x: StateVec,
+    p: Mat<STATE_DIM>,
+}
+
+/// Index of `id`'s position in the state, or `None` for the pelvis (the origin).
+fn slot(id: SensorId) -> Option<usize> {
+    (id != SensorId::Pelvis).then(|| 3 * id.index())
+}
+
+impl BodyEkf {
+    /// A filter at the given mount positions relative to the pelvis node's (world frame,
+    /// m; indexed by [`SensorId::index`], the pelvis's entry ignored), at rest.
+    ///
+    /// # Errors
+    /// [`EkfError::BadConfig`] for a negative or non-finite setting,
+    /// [`EkfError::NonFiniteInput`] for a non-finite position.
+    pub fn new(mounts_rel_pelvis_m: &[DVec3; SENSOR_COUNT], config: BodyEkfConfig) -> Result<Self, EkfError> {
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        if !(positive(config.acc_std_mps2)
+            && positive(config.gate_nis)
+            && positive(config.initial_position_std_m)
+            && positive(config.initial_velocity_std_mps)
+            && config.velocity_prior_std_mps.is_none_or(positive))
+        {
+            return Err(EkfError::BadConfig);
+        }
+        let mut x = [0.0; STATE_DIM];
+        for id in SensorId::ALL {
+            let Some(s) = slot(id) else { continue };
+            let m = mounts_rel_pelvis_m[id.index()];
+            if !m.is_finite() {
+                return Err(EkfError::NonFiniteInput);
+            }
+            x[s..s + 3].copy_from_slice(&m.to_array());
+        }
+        let (sp, sv) = (config.initial_position_std_m.powi(2), config.initial_velocity_std_mps.powi(2));
+        let p = Mat::from_diagonal(core::array::from_fn(|i| if i < VEL { sp } else { sv }));
+        Ok(BodyEkf { config, x, p })
+    }
+
+    /// Node `id`'s mount relative to the pelvis node's, world frame, m.
+    #[must_use]
+    pub fn position_m(&self, id: SensorId) -> DVec3 {
+        slot(id).map_or(DVec3::ZERO, |s| DVec3::from_slice(&self.x[s..s + 3]))
+    }
+
+    /// Node `id`'s velocity relative to the pelvis node, m/s.
+    #[must_use]
+    pub fn velocity_mps(&self, id: SensorId) -> DVec3 {
+        slot(id).map_or(DVec3::ZERO, |s| DVec3::from_slice(&self.x[VEL + s..VEL + s + 3]))
+    }
+
+    /// The filtered distance of `pair`, m.
+    #[must_use]
+    pub fn distance_m(&self, pair: Pair) -> f64 {
+        (self.position_m(pair.b()) - self.position_m(pair.a())).length()
+    }
+
+    /// Variance of [`BodyEkf::distance_m`], m² (first order).
+    #[must_use]
+    pub fn distance_variance_m2(&self, pair: Pair) -> f64 {
+        self.range_jacobian(pair).map_or(f64::INFINITY, |(h, _)| self.p.quadratic_form(&h))
+    }
+
+    /// Dead-reckons `dt_s` ahead with every node's gravity-free world acceleration, m/s²
+    /// (indexed by [`SensorId::index`]).
+    ///
+    /// # Errors
+    /// [`EkfError::BadTimeStep`] outside `(0, MAX_PREDICT_DT_S]`,
+    /// [`EkfError::NonFiniteInput`] for a non-finite acceleration; the state is unchanged.
+    pub fn predict(&mut self, dt_s: f64, acc_world_mps2: &[DVec3; SENSOR_COUNT]) -> Result<(), EkfError> {
+        if !dt_s.is_finite() || dt_s <= 0.0 || dt_s > MAX_PREDICT_DT_S {
+            return Err(EkfError::BadTimeStep { dt_s });
+        }
+        if acc_world_mps2.iter().any(|a| !a.is_finite()) {
+            return Err(EkfError::NonFiniteInput);
+        }
+        let pelvis = acc_world_mps2[SensorId::Pelvis.index()];
+        let mut x = self.x;
+        for id in SensorId::ALL {
+            let Some(s) = slot(id) else { continue };
+            let a = acc_world_mps2[id.index()] - pelvis;
+            for axis in 0..3 {
+                x[s + axis] += dt_s * x[VEL + s + axis] + 0.5 * dt_s * dt_s * a[axis];
+                x[VEL + s + axis] += dt_s * a[axis];
+            }
+        }
+        // F P Fᵀ with F = [[I, dt I], [0, I]], by blocks (O(N²)).
+        let old = &self.p.0;
+        let mut p = self.p;
+        for i in 0..VEL {
+            for j in 0..VEL {
+                p.0[i][j] = old[i][j] + dt_s * (old[i][VEL + j] + old[VEL + i][j]) + dt_s * dt_s * old[VEL + i][VEL + j];
+                p.0[i][VEL + j] = old[i][VEL + j] + dt_s * old[VEL + i][VEL + j];
+                p.0[VEL + i][j] = old[VEL + i][j] + dt_s * old[VEL + i][VEL + j];
+            }
+        }
+        // Q: node k's relative acceleration error is e_k − e_pelvis, so
+        // cov(k, l) = (δ_kl + 1) σ_a² per axis, mapped through [dt²/2; dt].
+        let var = self.config.acc_std_mps2.powi(2);
+        let (wx, wv) = (0.5 * dt_s * dt_s, dt_s);
+        for k in 0..TRACKED {
+            for l in 0..TRACKED {
+                let c = if k == l { 2.0 * var } else { var };
+                for axis in 0..3 {
+                    let (pk, pl) = (3 * k + axis, 3 * l + axis);
+                    p.0[pk][pl] += wx * wx * c;
+                    p.0[pk][VEL + pl] += wx * wv * c;
+                    p.0[VEL + pk][pl] += wv * wx * c;
+                    p.0[VEL + pk][VEL + pl] += wv * wv * c;
+                }
+            }
+        }
+        let Some(p) = p.symmetrized_covariance() else { return Err(EkfError::Diverged) };
+        if x.iter().any(|v| !v.is_finite()) {
+            return Err(EkfError::Diverged);
+        }
+        self.x = x;
+        self.p = p;
+        Ok(())
+    }
+
+    /// `(H, predicted range)` of `pair`'s range, or `None` when its two nodes sit on top of
+    /// each other (no direction to linearise about).
+    fn range_jacobian(&self, pair: Pair) -> Option<(StateVec, f64)> {
+        let d = self.position_m(pair.b()) - self.position_m(pair.a());
+        let length = d.length();
+        if !(length > 1e-3) {
+            return None;
+        }
+        let u = d / length;
+        let mut h = [0.0; STATE_DIM];
+        if let Some(s) = slot(pair.b()) {
+            h[s..s + 3].copy_from_slice(&u.to_array());
+        }
+        if let Some(s) = slot(pair.a()) {
+            h[s..s + 3].copy_from_slice(&(-u).to_array());
+        }
+        Some((h, length))
+    }
+
+    /// Fuses a range of `pair`, m, with its variance, m².
+    ///
+    /// # Errors
+    /// [`EkfError::NonFiniteInput`] / [`EkfError::BadVariance`] for bad inputs,
+    /// [`EkfError::Diverged`] when the update would break the state; unchanged then.
+    pub fn update_range(&mut self, pair: Pair, distance_m: f64, variance_m2: f64) -> Result<UpdateOutcome, EkfError> {
+        if !distance_m.is_finite() {
+            return Err(EkfError::NonFiniteInput);
+        }
+        if !(variance_m2.is_finite() && variance_m2 > 0.0) {
+            return Err(EkfError::BadVariance);
+        }
+        let Some((h, length)) = self.range_jacobian(pair) else { return Ok(UpdateOutcome::Skipped) };
+        let innovation = distance_m - length;
+        let s = self.p.quadratic_form(&h) + variance_m2;
+        let nis = innovation * innovation / s;
+        if !nis.is_finite() {
+            return Err(EkfError::Diverged);
+        }
+        if nis > self.config.gate_nis {
+            return Ok(UpdateOutcome::Rejected { innovation, nis });
+        }
+        self.apply(&h, innovation, variance_m2)?;
+        Ok(UpdateOutcome::Accepted { innovation, nis })
+    }
+
+    /// The zero-mean prior on every node's relative velocity
+    /// ([`BodyEkfConfig::velocity_prior_std_mps`]); call once per ranging round.
+    ///
+    /// # Errors
+    /// [`EkfError::Diverged`] when an update would break the state (the ones before it
+    /// stay applied).
+    pub fn apply_velocity_prior(&mut self) -> Result<(), EkfError> {
+        let Some(std) = self.config.velocity_prior_std_mps else { return Ok(()) };
+        for i in VEL..STATE_DIM {
+            let mut h = [0.0; STATE_DIM];
+            h[i] = 1.0;
+            self.apply(&h, -self.x[i], std * std)?;
+        }
+        Ok(())
+    }
+
+    /// Kalman step in Joseph form; commits only a finite result.
+    fn apply(&mut self, h: &StateVec, innovation: f64, variance: f64) -> Result<(), EkfError> {
+        let ph = self.p.mul_vec(h);
+        let s: f64 = h.iter().zip(&ph).map(|(a, b)| a * b).sum::<f64>() + variance;
+        if s.is_nan() || s <= 0.0 {
+            return Err(EkfError::Diverged);
+        }
+        let k = ph.map(|v| v / s);
+        let Some(p) = self.p.joseph_update(&k, h, variance).symmetrized_covariance() else {
+            return Err(EkfError::Diverged);
+        };
+        let x: StateVec = core::array::from_fn(|i| self.x[i] + innovation * k[i]);
+        if x.iter().any(|v| !v.is_finite()) {
+            return Err(EkfError::Diverged);
+        }
+        self.x = x;
+        self.p = p;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+
+    /// A T-pose-like layout, m, relative to the pelvis node.
+    fn layout() -> [DVec3; SENSOR_COUNT] {
+        [
+            DVec3::new(0.8, 0.35, 0.0),
+            DVec3::new(-0.8, 0.35, 0.0),
+            DVec3::new(0.1, -0.45, 0.05),
+            DVec3::new(-0.1, -0.45, 0.05),
+            DVec3::new(0.0, 0.6, 0.05),
+            DVec3::ZERO,
+        ]
+    }
+
+    fn distance(pos: &[DVec3; SENSOR_COUNT], pair: Pair) -> f64 {
+        (pos[pair.b().index()] - pos[pair.a().index()]).length()
+    }
+
+    #[test]
+    fn a_moving_body_with_exact_inputs_is_followed_exactly() {
+        // Every node on its own circle about the pelvis, which itself accelerates: the
+        // relative accelerations alone carry the motion, the ranges confirm it.
+        let rest = layout();
+        let at = |t: f64| -> [DVec3; SENSOR_COUNT] {
+            core::array::from_fn(|n| {
+                let w = 2.0 + n as f64;
+                let pelvis = DVec3::new(0.3 * t * t, 0.0, 0.0);
+                if n == SensorId::Pelvis.index() { pelvis } else { pelvis + rest[n] + 0.1 * DVec3::new((w * t).sin(), (w * t).cos() - 1.0, 0.0) }
+            })
+        };
+        let acc = |t: f64| -> [DVec3; SENSOR_COUNT] {
+            core::array::from_fn(|n| {
+                let w = 2.0 + n as f64;
+                let pelvis = DVec3::new(0.6, 0.0, 0.0);
+                if n == SensorId::Pelvis.index() { pelvis } else { pelvis - 0.1 * w * w * DVec3::new((w * t).sin(), (w * t).cos(), 0.0) }
+            })
+        };
+        let rel = |pos: [DVec3; SENSOR_COUNT]| pos.map(|p| p - pos[SensorId::Pelvis.index()]);
+        let mut f = BodyEkf::new(&rel(at(0.0)), BodyEkfConfig { velocity_prior_std_mps: None, ..Default::default() }).unwrap();
+        // The filter starts at rest while the nodes already move (up to 0.7 m/s): the
+        // ranges have to teach it their velocities within the first second.
+        let dt = 0.001;
+        let mut worst: f64 = 0.0;
+        for step in 1..=3000 {
+            let t = step as f64 * dt;
+            f.predict(dt, &acc(t - 0.5 * dt)).unwrap();
+            if step % 40 == 0 {
+                let pos = at(t);
+                for pair in Pair::all() {
+                    f.update_range(pair, distance(&pos, pair), 0.001f64.powi(2)).unwrap();
+                }
+                if t > 1.0 {
+                    for pair in Pair::all() {
+                        worst = worst.max((f.distance_m(pair) - distance(&pos, pair)).abs());
+                    }
+                }
+            }
+        }
+        assert!(worst < 0.005, "worst distance error {worst} m");
+    }
+
+    #[test]
+    fn noisy_ranges_of_a_still_body_are_averaged() {
+        let pos = layout();
+        let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+        let noise = rand_distr::Normal::new(0.0, 0.083).unwrap();
+        let mut f = BodyEkf::new(&pos, BodyEkfConfig::default()).unwrap();
+        let (mut raw, mut filtered) = (Vec::new(), Vec::new());
+        for round in 0..250 {
+            for _ in 0..4 {
+                f.predict(0.01, &[DVec3::ZERO; SENSOR_COUNT]).unwrap();
+            }
+            for pair in Pair::all() {
+                let d = distance(&pos, pair) + rng.sample(noise);
+                f.update_range(pair, d, 0.083f64.powi(2)).unwrap();
+                if round > 50 {
+                    raw.push(d - distance(&pos, pair));
+                }
+            }
+            f.apply_velocity_prior().unwrap();
+            if round > 50 {
+                filtered.extend(Pair::all().map(|pair| f.distance_m(pair) - distance(&pos, pair)));
+            }
+        }
+        let rms = |v: &[f64]| (v.iter().map(|e| e * e).sum::<f64>() / v.len() as f64).sqrt();
+        assert!(rms(&filtered) < 0.3 * rms(&raw), "filtered {} raw {}", rms(&filtered), rms(&raw));
+        let pair = Pair::all().next().unwrap();
+        assert!(f.distance_variance_m2(pair) < 0.083f64.powi(2) / 4.0);
+    }
+
+    #[test]
+    fn bad_inputs_are_refused_and_leave_the_state_alone() {
+        let mut f = BodyEkf::new(&layout(), BodyEkfConfig::default()).unwrap();
+        let before = f.clone();
+        let pair = Pair::all().next().unwrap();
+        assert_eq!(f.update_range(pair, f64::NAN, 0.01), Err(EkfError::NonFiniteInput));
+        assert_eq!(f.update_range(pair, 1.0, 0.0), Err(EkfError::BadVariance));
+        let mut acc = [DVec3::ZERO; SENSOR_COUNT];
+        acc[2] = DVec3::new(f64::NAN, 0.0, 0.0);
+        assert_eq!(f.predict(0.01, &acc), Err(EkfError::NonFiniteInput));
+        assert!(matches!(f.predict(0.0, &[DVec3::ZERO; SENSOR_COUNT]), Err(EkfError::BadTimeStep { .. })));
+        assert_eq!(f, before);
+        // A wild range is gated out, not fused.
+        assert!(matches!(f.update_range(pair, 25.0, 0.051f64.powi(2)), Ok(UpdateOutcome::Rejected { .. })));
+        assert_eq!(f, before);
+        let mut bad = BodyEkfConfig::default();
+        bad.acc_std_mps2 = -1.0;
+        assert_eq!(BodyEkf::new(&layout(), bad), Err(EkfError::BadConfig));
+    }
+}
