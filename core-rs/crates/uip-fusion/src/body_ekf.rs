@@ -1,6 +1,7 @@
 //! One EKF over the whole body: the five other nodes' positions relative to the pelvis
 //! node and their rates, updated by all 15 ranges. An alternative to the 15 pair
-//! filters of [`crate::pair_ekf`], not yet what the pipeline runs.
+//! filters of [`crate::pair_ekf`]; the pipeline runs it with
+//! [`crate::pipeline::PipelineConfig::body_filter`].
 //!
 //! # Why
 //! A pair filter observes only the length of its own vector; the vector's direction
@@ -32,6 +33,7 @@ use uip_proto::{Pair, SensorId, SENSOR_COUNT};
 
 use crate::matrix::{Mat, Vector};
 use crate::pair_ekf::{EkfError, UpdateOutcome, MAX_PREDICT_DT_S};
+use crate::replay::{Replayable, Replayed};
 
 /// Nodes with a position in the state: all but the pelvis, whose mount is the origin.
 pub const TRACKED: usize = SENSOR_COUNT - 1;
@@ -282,6 +284,34 @@ impl BodyEkf {
         Ok(())
     }
 }
+
+/// What a [`BodyEkf`] on a time line is given besides predictions.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum BodyMeasurement {
+    /// A range of a pair, m, with its variance, m².
+    Range { pair: Pair, distance_m: f64, variance_m2: f64 },
+    /// [`BodyEkf::apply_velocity_prior`], once per ranging round.
+    VelocityPrior,
+}
+
+impl Replayable for BodyEkf {
+    type Input = [DVec3; SENSOR_COUNT];
+    type Measurement = BodyMeasurement;
+
+    fn predict(&mut self, dt_s: f64, acc: &[DVec3; SENSOR_COUNT]) -> Result<(), EkfError> {
+        BodyEkf::predict(self, dt_s, acc)
+    }
+
+    fn measure(&mut self, m: &BodyMeasurement) -> Result<UpdateOutcome, EkfError> {
+        match *m {
+            BodyMeasurement::Range { pair, distance_m, variance_m2 } => self.update_range(pair, distance_m, variance_m2),
+            BodyMeasurement::VelocityPrior => self.apply_velocity_prior().map(|()| UpdateOutcome::Accepted { innovation: 0.0, nis: 0.0 }),
+        }
+    }
+}
+
+/// The body EKF on a time line: ranges fused at their own time ([`crate::replay`]).
+pub type ReplayBodyEkf = Replayed<BodyEkf>;
 
 #[cfg(test)]
 mod tests {

@@ -14,6 +14,7 @@ mod matrix;
 pub mod orientation;
 pub mod pipeline;
 pub mod pair_ekf;
+pub mod replay;
 pub mod report;
 pub mod uwb;
 pub mod timing;

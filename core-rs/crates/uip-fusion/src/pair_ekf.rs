@@ -54,10 +54,7 @@
 //! A plain velocity decay ([`PairEkfConfig::velocity_damping_time_s`]) is available but
 //! off. `ARCHITECTURE.md` ("UWB and pair EKF") gives the reasons and the figures.
 
-mod replay;
-
 pub use crate::matrix::Mat;
-pub use replay::{ReplayPairEkf, REPLAY_WINDOW_S};
 
 use uip_proto::STANDARD_GRAVITY_MPS2;
 use glam::{DQuat, DVec3};

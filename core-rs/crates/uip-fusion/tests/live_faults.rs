@@ -205,8 +205,12 @@ struct Outcome {
 
 /// Runs the pipeline on the stream, calibrating on the still prefix as a user would.
 fn fuse_stream(sim: &Simulation, stream: &[(Notification, f64)], reestimate: bool) -> Outcome {
+    fuse_stream_with(sim, stream, PipelineConfig { reestimate_heading: reestimate, ..PipelineConfig::default() })
+}
+
+/// [`fuse_stream`] with any pipeline settings.
+fn fuse_stream_with(sim: &Simulation, stream: &[(Notification, f64)], config: PipelineConfig) -> Outcome {
     let still_s = sim.truth.prefix.still_s;
-    let config = PipelineConfig { reestimate_heading: reestimate, ..PipelineConfig::default() };
     let mut p = Pipeline::new(config).unwrap();
     let mut frames = Vec::new();
     let mut calibrated = false;
@@ -449,6 +453,47 @@ fn live_faults() {
             "| {} | {} / {} | {} | {} | {:.1}° / {:.1}° / {:.1}° | {} | {} |",
             r.label, r.frames_out, r.frames_expected, r.stale, r.heading_lost, r.end_on, r.end_off, r.end_clean, rec, r.note
         );
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// The body filter (`PipelineConfig::body_filter`) through the faults that take nodes or
+/// the link away: from 2 s after the fault ends, every pair's distance is back (finite)
+/// and the pooled error below the pair filters' and the raw ranges' on the same stream,
+/// and within 1.5 times the fault-free run's once the fault is over (loss bursts go on
+/// to the end: 5.9 cm there, against the pair filters' 8.1).
+#[test]
+fn body_filter_through_faults() {
+    let motion = import_clip("bandai-namco.tar.xz", "bandai-namco/dataset-2/dataset-2_walk_elderly_004.bvh");
+    let mut config = SimConfig::default();
+    config.transport = Transport::Direct;
+    let sim = simulate(&motion, 1.75, &config, 7);
+    let body = PipelineConfig { body_filter: Some(Default::default()), ..PipelineConfig::default() };
+    let clean = fuse_stream_with(&sim, &inject(&sim, Fault::None), body.clone());
+    let latency_s = SensorId::ALL.map(|id| {
+        let truth = &sim.truth.imu[id.index()];
+        let offset = clean.pipeline.clock_offset_s(id).unwrap();
+        median(truth.iter().map(|s| f64::from(s.node_time_us) * 1e-6 + offset - s.time_s).collect())
+    });
+    let pelvis = SensorId::Pelvis.index();
+    let tpose_heading = sim.truth.frames[0].sensor_to_world[pelvis] * sim.truth.nodes[pelvis].mount.sensor_to_segment.inverse();
+    let as_run = |o: &Outcome| Run { sim: sim.clone(), frames: o.frames.iter().map(|(f, _)| f.clone()).collect(), latency_s, tpose_heading };
+    let mut failures = Vec::new();
+    for fault in [Fault::LossBursts, Fault::Reordering, Fault::NodeGone(1.0), Fault::NodeGone(5.0), Fault::AllGone(5.0), Fault::Reboot { status: false }] {
+        let label = fault.label();
+        let out = fuse_stream_with(&sim, &inject(&sim, fault), body.clone());
+        let from_s = FAULT_AT_S + fault.duration_s() + 2.0;
+        let (f, raw, n) = pooled(&pair_errors(&as_run(&out), from_s)).rmse(None);
+        let (fc, _, _) = pooled(&pair_errors(&as_run(&clean), from_s)).rmse(None);
+        let pairs = fuse_stream_with(&sim, &inject(&sim, fault), PipelineConfig::default());
+        let (fp, _, _) = pooled(&pair_errors(&as_run(&pairs), from_s)).rmse(None);
+        println!("body filter, {label}: {f:.4} m from {from_s} s (fault-free {fc:.4}, pair filters {fp:.4}, raw {raw:.4}, {n} samples)");
+        let start = sim.truth.prefix.duration_s + from_s;
+        let unfinished = out.frames.iter().filter(|(fr, _)| fr.time_s > start + 1.0 && fr.distance_m.iter().any(|d| !d.is_finite())).count();
+        let over = !matches!(fault, Fault::LossBursts);
+        if n < 1000 || !(f <= fp && f < raw) || (over && f > 1.5 * fc) || unfinished > 0 {
+            failures.push(format!("{label}: {f:.4} m (fault-free {fc:.4}, pair filters {fp:.4}, raw {raw:.4}, {n} samples), {unfinished} frames with a missing distance"));
+        }
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }

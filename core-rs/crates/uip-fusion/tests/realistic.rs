@@ -12,7 +12,8 @@
 //!   then swings away from the T-pose reads up to √2 times that angle wrong, on top of
 //!   the tilt error: per node, RMS ≤ 2.5° + 1.5·|vertical strap error|. Free
 //!   acceleration error below 15 % of the signal's RMS.
-//! - Distances: the pair EKF's RMSE at most the raw ranges' over all pairs and frames,
+//! - Distances: the body EKF's RMSE at most 90 % of the pair EKFs' and every pair's at
+//!   most its raw ranges'. The pair EKF's RMSE at most the raw ranges' over all pairs and frames,
 //!   and below it on occluded ones, for every seed; no single pair more than 50 % worse
 //!   than its raw ranges (the knee–knee distance of a brisk 2.5 s walk swings by 0.5 m
 //!   at 1.8 Hz and is the one pair the filter can lose to the raw ranges, by up to 28 %).
@@ -55,6 +56,17 @@ fn acceptance(motion: &uip_motion::Motion, label: &str) {
         for (k, p) in pairs.iter().enumerate() {
             let (f, r, _) = p.rmse(None);
             assert!(f <= 1.5 * r, "{label} seed {seed}: pair {k} filtered {f:.3} m vs raw {r:.3} m");
+        }
+        // The body filter on the same stream: every pair at most its raw ranges' error,
+        // and all together well below the pair filters.
+        let body = fuse(r.sim.clone(), PipelineConfig { body_filter: Some(Default::default()), body_height_m: 1.75, ..PipelineConfig::default() });
+        let body_pairs = pair_errors(&body, 0.0);
+        let (fb, rb, _) = pooled(&body_pairs).rmse(None);
+        println!("  body filter: pooled {fb:.4} m (pair filters {fa:.4}, raw {rb:.4})");
+        assert!(fb <= 0.9 * fa, "{label} seed {seed}: body filter {fb:.4} m, pair filters {fa:.4} m");
+        for (k, p) in body_pairs.iter().enumerate() {
+            let (f, r, _) = p.rmse(None);
+            assert!(f <= r, "{label} seed {seed}: body filter pair {k} {f:.3} m vs raw {r:.3} m");
         }
     }
 }
@@ -299,7 +311,8 @@ fn ekf_variants() -> Vec<EkfVariant> {
 /// time line, accelerations and range draws (`common::oracle_body`, `oracle_ekf`):
 /// `UIP_CLIPS=a.bvh,b.bvh [UIP_SEEDS=1,2] cargo test --release -p uip-fusion --test
 /// realistic -- --ignored body_vs_pair --nocapture`. Prints the pooled RMSE per run and
-/// its mean, for the pipeline's accelerations and the true ones.
+/// its mean: through the pipeline with each filter, then outside it with the pipeline's
+/// accelerations and the true ones.
 #[test]
 #[ignore]
 fn body_vs_pair() {
@@ -318,6 +331,15 @@ fn body_vs_pair() {
         let per: Vec<String> = v.iter().map(|x| format!("{:.4}", x.0)).collect();
         println!("{label:>44}: {:.4} (raw {:.4}) per run {}", mean(|x| x.0), mean(|x| x.1), per.join(" "));
     };
+    // Through the pipeline itself: ranges 40-90 ms late and replayed into place, link
+    // quality for line of sight, the calibration's heading.
+    let pooled_rmse = |r: &Run| {
+        let (f, raw, _) = pooled(&pair_errors(r, 0.0)).rmse(None);
+        (f, raw)
+    };
+    line("pipeline, pair EKFs", runs.iter().map(pooled_rmse).collect());
+    let body = PipelineConfig { body_filter: Some(BodyEkfConfig::default()), body_height_m: 1.75, ..PipelineConfig::default() };
+    line("pipeline, body EKF", runs.iter().map(|r| pooled_rmse(&fuse(r.sim.clone(), body.clone()))).collect());
     let pair = cfg(&|c| c.gravity_world_mps2 = glam::DVec3::new(0.0, -9.81, 0.0));
     for acc in [OracleAcc::Pipeline, OracleAcc::Truth] {
         line(&format!("pair EKFs, {acc:?} acc"), runs.iter().map(|r| oracle_ekf(r, pair, acc, true, 0.0).0).collect());

@@ -212,6 +212,7 @@ impl Pipeline {
         for p in &mut self.pairs {
             p.ekf = None;
         }
+        self.body = None;
     }
 }
 

@@ -36,6 +36,7 @@ use glam::{DQuat, DVec3};
 use uip_body::Pose;
 use uip_proto::{Body, DecodeError, Packet, PacketIter, SensorId, PAIR_COUNT, SENSOR_COUNT};
 
+use crate::body_ekf::{BodyEkfConfig, ReplayBodyEkf};
 use crate::pair_ekf::{PairEkfConfig, LOS_RANGE_STD_M, NLOS_RANGE_STD_M};
 use crate::uwb::gating::PlausibleRanges;
 use crate::uwb::range_calibration::RangeCalibration;
@@ -65,6 +66,11 @@ pub struct PipelineConfig {
     pub range_calibration: RangeCalibration,
     /// Pair EKF tuning.
     pub ekf: PairEkfConfig,
+    /// One EKF over the whole body in place of the 15 pair filters (`ekf` then unused),
+    /// or `None` for the pair filters. The body filter observes the nodes' shape from all
+    /// 15 ranges at once (`crate::body_ekf`): in the realistic simulation its distances
+    /// are a third closer to the truth.
+    pub body_filter: Option<BodyEkfConfig>,
     /// Range standard deviation in line of sight / occluded, m (paper Eq. 11).
     pub range_sigma_los_m: f64,
     /// See `range_sigma_los_m`.
@@ -85,6 +91,7 @@ impl Default for PipelineConfig {
             node_timeout_s: 0.5,
             range_calibration: RangeCalibration::IDENTITY,
             ekf: PairEkfConfig::default(),
+            body_filter: None,
             range_sigma_los_m: LOS_RANGE_STD_M,
             range_sigma_nlos_m: NLOS_RANGE_STD_M,
             nlos_quality_threshold: 128,
@@ -99,6 +106,10 @@ pub struct Pipeline {
     config: PipelineConfig,
     nodes: [Node; SENSOR_COUNT],
     pairs: [PairState; PAIR_COUNT],
+    /// The body filter, with [`PipelineConfig::body_filter`], once the first range came.
+    body: Option<ReplayBodyEkf>,
+    /// Time of the last velocity prior given to the body filter, host s.
+    body_prior_host_s: f64,
     ranging: BroadcastRanging,
     plausible: PlausibleRanges,
     pending_ranges: Vec<PendingRange>,
@@ -156,6 +167,8 @@ impl Pipeline {
             config,
             nodes,
             pairs,
+            body: None,
+            body_prior_host_s: f64::NEG_INFINITY,
             ranging: BroadcastRanging::new(),
             pending_ranges: Vec::new(),
             rounds: RoundClock::default(),

@@ -1,11 +1,14 @@
 //! The UWB side: ranging reports to timed ranges (broadcast DS-TWR, range calibration,
-//! plausibility gating), and the per-pair EKFs they update at each frame.
+//! plausibility gating), and the filters they update at each frame: the per-pair EKFs,
+//! or one body EKF ([`super::PipelineConfig::body_filter`]).
 
 use glam::{DQuat, DVec3};
 use uip_proto::{Pair, SensorId, UwbDistances, UwbTimestamps, PAIR_COUNT, SENSOR_COUNT};
 
 use super::Pipeline;
-use crate::pair_ekf::{PairEkf, ReplayPairEkf, MAX_PREDICT_DT_S};
+use crate::body_ekf::{BodyEkf, BodyMeasurement, ReplayBodyEkf};
+use crate::pair_ekf::{PairEkf, UpdateOutcome, MAX_PREDICT_DT_S};
+use crate::replay::ReplayPairEkf;
 use crate::timing::SeqEvent;
 use crate::uwb::ranging::RawRange;
 
@@ -153,6 +156,9 @@ impl Pipeline {
         self.pending_ranges.sort_by(|a, b| a.host_s.total_cmp(&b.host_s));
         let due = self.pending_ranges.partition_point(|r| r.host_s <= t);
         let due_ranges: Vec<PendingRange> = self.pending_ranges.drain(..due).collect();
+        if let Some(config) = self.config.body_filter {
+            return self.advance_body(t, acc_world, node_stale, due_ranges, config);
+        }
         for pair in Pair::all() {
             let (i, j) = (pair.a().index(), pair.b().index());
             let state = &mut self.pairs[pair.index()];
@@ -200,6 +206,89 @@ impl Pipeline {
                 },
             }
         }
+        let mut out = self.outputs(t);
+        for (k, state) in self.pairs.iter().enumerate() {
+            if let Some(ekf) = &state.ekf {
+                out.distance_m[k] = ekf.filter().distance_m();
+                out.distance_var_m2[k] = ekf.filter().distance_variance_m2();
+            }
+        }
+        out
+    }
+
+    /// [`Pipeline::advance_pairs`] with one body EKF: predicted to `t` with every node's
+    /// acceleration (a stale node's taken as the pelvis's: no relative motion), then the
+    /// due ranges in time order, a velocity prior at each new ranging round. A pair's
+    /// distance is the filter's once the pair has had a range, NaN before (as a pair
+    /// filter that never started).
+    fn advance_body(
+        &mut self,
+        t: f64,
+        acc_world: &[DVec3; SENSOR_COUNT],
+        node_stale: &[bool; SENSOR_COUNT],
+        due_ranges: Vec<PendingRange>,
+        config: crate::body_ekf::BodyEkfConfig,
+    ) -> PairOutputs {
+        let pelvis = SensorId::Pelvis.index();
+        if node_stale.iter().all(|&s| s) {
+            // Nobody is delivering: hold the body as it was.
+        } else if let Some(body) = self.body.as_mut() {
+            if t - body.time_s() > MAX_PREDICT_DT_S {
+                self.body = None; // everyone gone too long to predict through: start over
+            } else {
+                let base = if node_stale[pelvis] { DVec3::ZERO } else { acc_world[pelvis] };
+                let acc = core::array::from_fn(|n| if node_stale[n] { base } else { acc_world[n] });
+                if body.predict_with(t, acc).is_err() {
+                    self.predict_refused += 1;
+                }
+            }
+        }
+        for r in due_ranges {
+            let nlos = r.quality != 0 && r.quality < self.config.nlos_quality_threshold;
+            let sigma = if nlos { self.config.range_sigma_nlos_m } else { self.config.range_sigma_los_m };
+            let state = &mut self.pairs[r.pair.index()];
+            if self.body.is_none() {
+                let mounts = self.tpose_mounts_m.map(|m| m - self.tpose_mounts_m[pelvis]);
+                match BodyEkf::new(&mounts, config) {
+                    Ok(f) => self.body = Some(ReplayBodyEkf::new(f, t)),
+                    Err(_) => {
+                        state.counters.rejected += 1;
+                        continue;
+                    }
+                }
+            }
+            let Some(body) = self.body.as_mut() else { continue };
+            if r.host_s - self.body_prior_host_s > BODY_PRIOR_SPACING_S {
+                // Counted nowhere: a pseudo-measurement, not a range.
+                let _ = body.measure_at(r.host_s, BodyMeasurement::VelocityPrior);
+                self.body_prior_host_s = r.host_s;
+            }
+            let m = BodyMeasurement::Range { pair: r.pair, distance_m: r.distance_m, variance_m2: sigma * sigma };
+            match body.measure_at(r.host_s, m) {
+                Ok(o) if o.is_fused() => {
+                    state.counters.accepted += 1;
+                    state.last_range_host_s = Some(r.host_s);
+                }
+                Ok(UpdateOutcome::Skipped) | Err(_) => state.counters.rejected += 1,
+                Ok(_) => state.counters.outliers += 1,
+            }
+        }
+        let mut out = self.outputs(t);
+        if let Some(body) = &self.body {
+            for pair in Pair::all() {
+                let k = pair.index();
+                if self.pairs[k].last_range_host_s.is_some() {
+                    out.distance_m[k] = body.filter().distance_m(pair);
+                    out.distance_var_m2[k] = body.filter().distance_variance_m2(pair);
+                }
+            }
+        }
+        out
+    }
+
+    /// The per-pair outputs that do not depend on the filter (ages, raw ranges), with
+    /// the distances NaN and their variances infinite for the filter to fill in.
+    fn outputs(&self, t: f64) -> PairOutputs {
         let mut out = PairOutputs {
             distance_m: [f64::NAN; PAIR_COUNT],
             distance_var_m2: [f64::INFINITY; PAIR_COUNT],
@@ -207,10 +296,6 @@ impl Pipeline {
             raw_distance_m: [f64::NAN; PAIR_COUNT],
         };
         for (k, state) in self.pairs.iter().enumerate() {
-            if let Some(ekf) = &state.ekf {
-                out.distance_m[k] = ekf.filter().distance_m();
-                out.distance_var_m2[k] = ekf.filter().distance_variance_m2();
-            }
             if let Some(last) = state.last_range_host_s {
                 out.distance_age_s[k] = (t - last).max(0.0);
             }
@@ -219,3 +304,7 @@ impl Pipeline {
         out
     }
 }
+
+/// Ranges of one round arrive within a few ms of each other; one round is 40 ms. A range
+/// more than this after the last velocity prior starts a new round and gets one, s.
+const BODY_PRIOR_SPACING_S: f64 = 0.02;

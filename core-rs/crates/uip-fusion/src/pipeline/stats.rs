@@ -133,7 +133,10 @@ impl Pipeline {
                 ranges: p.ranges,
                 counters: p.counters,
                 raw_distance_m: p.raw_distance_m,
-                distance_m: p.ekf.as_ref().map(|e| e.filter().distance_m()),
+                distance_m: match &self.body {
+                    Some(body) => p.last_range_host_s.map(|_| body.filter().distance_m(Pair::from_index(k).unwrap_or_else(|| unreachable!()))),
+                    None => p.ekf.as_ref().map(|e| e.filter().distance_m()),
+                },
                 quality: p.quality,
                 age_s: p.last_range_host_s.map(|t| (now_s - t).max(0.0)),
             }

@@ -1,4 +1,4 @@
-//! A pair EKF that takes its ranges late.
+//! A filter that takes its ranges late.
 //!
 //! A broadcast DS-TWR range is the distance at its reply frame, but the host can only
 //! solve it once the final frame's reception has been reported, one or two rounds
@@ -7,81 +7,127 @@
 //! of that instant have long been predicted through. Fused on arrival, a wrist range
 //! changing at 1 m/s reads 4–9 cm wrong.
 //!
-//! [`ReplayPairEkf`] keeps the filter inputs of a short window. A range stamped with
-//! its own time goes where it belongs: the filter is restored to the state before it,
-//! the range is fused, and the predictions since (and any other range of the window)
-//! are applied again. This is exact for the EKF (the same steps in the right order) and
-//! adds no output latency. Each logged input keeps the filter as it was before it, so a
-//! late range replays only the steps after its own time (the 40–90 ms of its delay, 3–6
-//! steps), not the whole window: replaying from the window's start made the fusion
-//! 6.6x slower (`npm run bench`, docs/results/performance.md).
+//! [`Replayed`] keeps a filter's inputs of a short window. A measurement stamped with its
+//! own time goes where it belongs: the filter is restored to the state before it, the
+//! measurement is fused, and the predictions since (and any other measurement of the
+//! window) are applied again. This is exact for an EKF (the same steps in the right
+//! order) and adds no output latency. Each logged input keeps the filter as it was
+//! before it, so a late range replays only the steps after its own time (the 40–90 ms
+//! of its delay, 3–6 steps), not the whole window: replaying from the window's start
+//! made the fusion 6.6x slower (`npm run bench`, docs/results/performance.md). One
+//! implementation for both filters: [`ReplayPairEkf`] and [`crate::body_ekf`]'s.
 
 use std::collections::VecDeque;
 
 use glam::{DQuat, DVec3};
 
-use super::{EkfError, PairEkf, UpdateOutcome};
+use crate::pair_ekf::{EkfError, PairEkf, UpdateOutcome};
 
 /// How far back a late range can still be put in its place, s: two ranging rounds
 /// plus BLE and gateway delays with margin. Older ranges are fused on arrival.
 pub const REPLAY_WINDOW_S: f64 = 0.25;
 
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Event {
-    /// Prediction over `(t_end − dt, t_end]` with constant accelerations.
-    Predict { t_end: f64, dt: f64, acc_i: DVec3, acc_j: DVec3 },
-    /// Range at time `t`.
-    Range { t: f64, distance_m: f64, variance_m2: f64 },
+/// A filter [`Replayed`] can log and replay: a prediction over `dt` with an input held
+/// constant over the step, and a measurement.
+pub trait Replayable: Clone + core::fmt::Debug + PartialEq {
+    /// What a prediction step takes (the nodes' accelerations).
+    type Input: Copy + core::fmt::Debug + PartialEq;
+    /// One measurement.
+    type Measurement: Copy + core::fmt::Debug + PartialEq;
+    /// Predicts `dt_s` ahead.
+    ///
+    /// # Errors
+    /// As the filter's own prediction; the state is then unchanged.
+    fn predict(&mut self, dt_s: f64, input: &Self::Input) -> Result<(), EkfError>;
+    /// Fuses one measurement.
+    ///
+    /// # Errors
+    /// As the filter's own update; the state is then unchanged.
+    fn measure(&mut self, m: &Self::Measurement) -> Result<UpdateOutcome, EkfError>;
+    /// After a replay rebuilt the state from a logged one: keep what the log does not
+    /// carry from `previous` (default: nothing).
+    fn keep_unlogged(&mut self, previous: &Self) {
+        let _ = previous;
+    }
 }
 
-impl Event {
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Event<I, M> {
+    /// Prediction over `(t_end − dt, t_end]` with a constant input.
+    Predict { t_end: f64, dt: f64, input: I },
+    /// Measurement at time `t`.
+    Measure { t: f64, m: M },
+}
+
+impl<I: Copy, M: Copy> Event<I, M> {
     fn time(&self) -> f64 {
         match *self {
             Event::Predict { t_end, .. } => t_end,
-            Event::Range { t, .. } => t,
+            Event::Measure { t, .. } => t,
         }
     }
 
-    fn apply(&self, f: &mut PairEkf) -> Result<Option<UpdateOutcome>, EkfError> {
-        match *self {
-            Event::Predict { dt, acc_i, acc_j, .. } => f.predict(dt, acc_i, acc_j).map(|()| None),
-            Event::Range { distance_m, variance_m2, .. } => f.update_range(distance_m, variance_m2).map(Some),
+    fn apply<F: Replayable<Input = I, Measurement = M>>(&self, f: &mut F) -> Result<Option<UpdateOutcome>, EkfError> {
+        match self {
+            Event::Predict { dt, input, .. } => f.predict(*dt, input).map(|()| None),
+            Event::Measure { m, .. } => f.measure(m).map(Some),
         }
     }
 }
 
 /// One logged input and the filter as it was before it.
 #[derive(Debug, Clone, PartialEq)]
-struct Logged {
-    before: PairEkf,
-    event: Event,
+struct Logged<F: Replayable> {
+    before: F,
+    event: Event<F::Input, F::Measurement>,
 }
 
-/// A [`PairEkf`] on a time line, fusing ranges at their own time (module docs).
+/// A filter on a time line, fusing measurements at their own time (module docs).
 #[derive(Debug, Clone, PartialEq)]
-pub struct ReplayPairEkf {
+pub struct Replayed<F: Replayable> {
     /// Time of the state before the oldest logged input, s.
     anchor_time_s: f64,
     /// Inputs since the anchor, in time order, each with the state before it.
-    events: VecDeque<Logged>,
+    events: VecDeque<Logged<F>>,
     /// The filter with every logged input applied: as of `time_s`.
-    current: PairEkf,
+    current: F,
     /// Time of the newest prediction, s.
     time_s: f64,
-    /// Ranges too old for the window, fused on arrival.
+    /// Measurements too old for the window, fused on arrival.
     stale_ranges: u64,
 }
 
-impl ReplayPairEkf {
+/// The pair EKF on a time line.
+pub type ReplayPairEkf = Replayed<PairEkf>;
+
+impl Replayable for PairEkf {
+    type Input = (DVec3, DVec3);
+    type Measurement = (f64, f64);
+
+    fn predict(&mut self, dt_s: f64, &(acc_i, acc_j): &(DVec3, DVec3)) -> Result<(), EkfError> {
+        PairEkf::predict(self, dt_s, acc_i, acc_j)
+    }
+
+    fn measure(&mut self, &(distance_m, variance_m2): &(f64, f64)) -> Result<UpdateOutcome, EkfError> {
+        self.update_range(distance_m, variance_m2)
+    }
+
+    /// The relative orientation is carried alongside, not predicted: the newest stays.
+    fn keep_unlogged(&mut self, previous: &Self) {
+        self.restore_relative_orientation(previous.relative_orientation());
+    }
+}
+
+impl<F: Replayable> Replayed<F> {
     /// Starts the time line at `time_s` with `filter`.
     #[must_use]
-    pub fn new(filter: PairEkf, time_s: f64) -> Self {
-        ReplayPairEkf { anchor_time_s: time_s, events: VecDeque::new(), current: filter, time_s, stale_ranges: 0 }
+    pub fn new(filter: F, time_s: f64) -> Self {
+        Replayed { anchor_time_s: time_s, events: VecDeque::new(), current: filter, time_s, stale_ranges: 0 }
     }
 
     /// The filter as of the newest prediction.
     #[must_use]
-    pub fn filter(&self) -> &PairEkf {
+    pub fn filter(&self) -> &F {
         &self.current
     }
 
@@ -91,17 +137,20 @@ impl ReplayPairEkf {
         self.time_s
     }
 
-    /// Ranges that arrived after [`REPLAY_WINDOW_S`] and were fused on arrival.
+    /// Measurements that arrived after [`REPLAY_WINDOW_S`] and were fused on arrival.
     #[must_use]
     pub fn stale_ranges(&self) -> u64 {
         self.stale_ranges
     }
 
-    /// Predicts to `time_s` with the nodes' gravity-free world accelerations (constant
-    /// over the step). A step that fails leaves everything as it was.
-    pub fn predict_to(&mut self, time_s: f64, acc_i_world_mps2: DVec3, acc_j_world_mps2: DVec3) -> Result<(), EkfError> {
+    /// Predicts to `time_s` with `input` constant over the step. A step that fails
+    /// leaves everything as it was.
+    ///
+    /// # Errors
+    /// As [`Replayable::predict`].
+    pub fn predict_with(&mut self, time_s: f64, input: F::Input) -> Result<(), EkfError> {
         let dt = time_s - self.time_s;
-        let event = Event::Predict { t_end: time_s, dt, acc_i: acc_i_world_mps2, acc_j: acc_j_world_mps2 };
+        let event = Event::Predict { t_end: time_s, dt, input };
         let before = self.current.clone();
         event.apply(&mut self.current)?;
         self.events.push_back(Logged { before, event });
@@ -110,15 +159,13 @@ impl ReplayPairEkf {
         Ok(())
     }
 
-    /// Carries the nodes' orientations (see [`PairEkf::set_orientations`]); not replayed.
-    pub fn set_orientations(&mut self, q_i: DQuat, q_j: DQuat) -> Result<(), EkfError> {
-        self.current.set_orientations(q_i, q_j)
-    }
-
-    /// Fuses a range measured at `time_s`. At or after the newest prediction it is
+    /// Fuses a measurement taken at `time_s`. At or after the newest prediction it is
     /// fused at once; within [`REPLAY_WINDOW_S`] before it, at its own time (module
-    /// docs); older, on arrival. Returns the range's own outcome.
-    pub fn update_range(&mut self, time_s: f64, distance_m: f64, variance_m2: f64) -> Result<UpdateOutcome, EkfError> {
+    /// docs); older, on arrival. Returns the measurement's own outcome.
+    ///
+    /// # Errors
+    /// As [`Replayable::measure`]; everything is then as it was.
+    pub fn measure_at(&mut self, time_s: f64, m: F::Measurement) -> Result<UpdateOutcome, EkfError> {
         let first_later = self.events.iter().position(|l| l.event.time() > time_s);
         let (Some(at), true) = (first_later, time_s >= self.anchor_time_s) else {
             // Nothing to replay (in time), or too old to place: fuse now.
@@ -127,24 +174,24 @@ impl ReplayPairEkf {
             }
             let t = time_s.max(self.time_s);
             let before = self.current.clone();
-            let outcome = self.current.update_range(distance_m, variance_m2)?;
-            self.events.push_back(Logged { before, event: Event::Range { t, distance_m, variance_m2 } });
+            let outcome = self.current.measure(&m)?;
+            self.events.push_back(Logged { before, event: Event::Measure { t, m } });
             return Ok(outcome);
         };
         // Only the inputs from `at` on are replayed, from the state logged before them.
-        let mut events: Vec<Event> = self.events.range(at..).map(|l| l.event).collect();
+        let mut events: Vec<Event<F::Input, F::Measurement>> = self.events.range(at..).map(|l| l.event).collect();
         let mut replayed = self.events[at].before.clone();
-        // A prediction step spanning the range's time is split there.
+        // A prediction step spanning the measurement's time is split there.
         let mut insert = 0;
-        if let Event::Predict { t_end, dt, acc_i, acc_j } = events[0] {
+        if let Event::Predict { t_end, dt, input } = events[0] {
             let t_start = t_end - dt;
             if time_s > t_start {
-                events[0] = Event::Predict { t_end: time_s, dt: time_s - t_start, acc_i, acc_j };
-                events.insert(1, Event::Predict { t_end, dt: t_end - time_s, acc_i, acc_j });
+                events[0] = Event::Predict { t_end: time_s, dt: time_s - t_start, input };
+                events.insert(1, Event::Predict { t_end, dt: t_end - time_s, input });
                 insert = 1;
             }
         }
-        events.insert(insert, Event::Range { t: time_s, distance_m, variance_m2 });
+        events.insert(insert, Event::Measure { t: time_s, m });
         let mut logged = Vec::with_capacity(events.len());
         let mut outcome = None;
         for (k, event) in events.into_iter().enumerate() {
@@ -158,9 +205,8 @@ impl ReplayPairEkf {
             }
             logged.push(Logged { before, event });
         }
-        let q_ij = self.current.relative_orientation();
+        replayed.keep_unlogged(&self.current);
         self.current = replayed;
-        self.current.restore_relative_orientation(q_ij);
         self.events.truncate(at);
         self.events.extend(logged);
         outcome.ok_or(EkfError::Diverged)
@@ -175,6 +221,33 @@ impl ReplayPairEkf {
             self.anchor_time_s = l.event.time();
             self.events.pop_front();
         }
+    }
+}
+
+impl ReplayPairEkf {
+    /// Predicts to `time_s` with the nodes' gravity-free world accelerations (constant
+    /// over the step). A step that fails leaves everything as it was.
+    ///
+    /// # Errors
+    /// As [`PairEkf::predict`].
+    pub fn predict_to(&mut self, time_s: f64, acc_i_world_mps2: DVec3, acc_j_world_mps2: DVec3) -> Result<(), EkfError> {
+        self.predict_with(time_s, (acc_i_world_mps2, acc_j_world_mps2))
+    }
+
+    /// Carries the nodes' orientations (see [`PairEkf::set_orientations`]); not replayed.
+    ///
+    /// # Errors
+    /// As [`PairEkf::set_orientations`].
+    pub fn set_orientations(&mut self, q_i: DQuat, q_j: DQuat) -> Result<(), EkfError> {
+        self.current.set_orientations(q_i, q_j)
+    }
+
+    /// Fuses a range measured at `time_s` ([`Replayed::measure_at`]).
+    ///
+    /// # Errors
+    /// As [`PairEkf::update_range`].
+    pub fn update_range(&mut self, time_s: f64, distance_m: f64, variance_m2: f64) -> Result<UpdateOutcome, EkfError> {
+        self.measure_at(time_s, (distance_m, variance_m2))
     }
 }
 
