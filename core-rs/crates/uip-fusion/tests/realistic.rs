@@ -340,6 +340,14 @@ fn body_vs_pair() {
     line("pipeline, pair EKFs", runs.iter().map(pooled_rmse).collect());
     let body = PipelineConfig { body_filter: Some(BodyEkfConfig::default()), body_height_m: 1.75, ..PipelineConfig::default() };
     line("pipeline, body EKF", runs.iter().map(|r| pooled_rmse(&fuse(r.sim.clone(), body.clone()))).collect());
+    // What each costs: the whole pipeline (decode, VQF, ranging, filters) over every run.
+    let pairs = PipelineConfig { body_height_m: 1.75, ..PipelineConfig::default() };
+    for (label, config) in [("pair EKFs", pairs), ("body EKF", body.clone())] {
+        let t0 = std::time::Instant::now();
+        let frames: usize = runs.iter().map(|r| fuse(r.sim.clone(), config.clone()).frames.len()).sum();
+        let s = t0.elapsed().as_secs_f64();
+        println!("{label:>44}: pipeline {:.1} µs per frame ({frames} frames, release build)", 1e6 * s / frames as f64);
+    }
     let pair = cfg(&|c| c.gravity_world_mps2 = glam::DVec3::new(0.0, -9.81, 0.0));
     for acc in [OracleAcc::Pipeline, OracleAcc::Truth] {
         line(&format!("pair EKFs, {acc:?} acc"), runs.iter().map(|r| oracle_ekf(r, pair, acc, true, 0.0).0).collect());
