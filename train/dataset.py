@@ -91,6 +91,7 @@ class BuildConfig:
     uwb_nlos_bias_per_fraction_m: float = 0.0  # 0: Eq. 11 (zero-mean); > 0: the NLOS-bias variant
     drop_round_fraction: float = 0.0
     missing_node: str = ""
+    distance_filter: str = "pairs"      # the pipeline's distance filter: "pairs" (15 pair EKFs) or "body" (one body EKF)
 
 
 def shared_dir() -> Path:
@@ -360,7 +361,7 @@ def process_clip(job):
         sim = uip_core.simulate(motion, height, seed, uwb_noise_scale=cfg.uwb_noise_scale,
                                 uwb_nlos_bias_per_fraction_m=cfg.uwb_nlos_bias_per_fraction_m)
         notes = perturb(sim["notifications"], cfg, rng)
-        frames, normaliser_m = fuse(notes, sim, height)
+        frames, normaliser_m = fuse(notes, sim, height, cfg.distance_filter)
         arrays = targets(motion, sim, frames, normaliser_m, height, cfg)
     except (ValueError, RuntimeError, OSError, KeyError) as e:
         return {"name": name, "reason": str(e)}, None
@@ -386,13 +387,13 @@ def import_amass_npz(path: Path, name: str):
     return uip_core.import_smpl(poses, trans, fps, name, z_up=True)
 
 
-def fuse(notifications, sim, height_m):
+def fuse(notifications, sim, height_m, distance_filter="pairs"):
     """The live pipeline on the simulated stream, calibrated on the still T-pose prefix
     exactly as a user's still and T-pose steps would be. Returns its frames and the
     distance normaliser it divided the distances by (m)."""
     import uip_core
 
-    pipeline = uip_core.Pipeline(body_height_m=height_m)
+    pipeline = uip_core.Pipeline(body_height_m=height_m, distance_filter=distance_filter)
     still_end = sim["still_s"]
     window = (0.5, still_end - 0.25)
     calibrated = False
@@ -682,6 +683,8 @@ def main(argv=None):
     ap.add_argument("--shard-frames", type=int, default=BuildConfig.shard_frames, help="frames per shard")
     ap.add_argument("--reverse-fraction", type=float, default=BuildConfig.reverse_fraction,
                     help="train split: this share of the clips played backwards (0..1)")
+    ap.add_argument("--distance-filter", choices=("pairs", "body"), default=BuildConfig.distance_filter,
+                    help="the pipeline's distance filter (both splits)")
     ap.add_argument("--perturb", action="append", default=[],
                     help="robustness test shards: noise=K, nlos_bias=B, drop=F or missing=NODE (repeatable)")
     ap.add_argument("--source", type=Path, default=None, help="a folder of BVH, ASF/AMC and AMASS .npz clips")
@@ -693,7 +696,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if not 0.0 <= args.reverse_fraction <= 1.0:
         ap.error(f"--reverse-fraction {args.reverse_fraction}: must be within 0..1")
-    cfg = BuildConfig(seed=args.seed, shard_frames=args.shard_frames)
+    cfg = BuildConfig(seed=args.seed, shard_frames=args.shard_frames, distance_filter=args.distance_filter)
     split_cfg = {"train": dataclasses.replace(cfg, reverse_fraction=args.reverse_fraction), "test": cfg}
     part = parse_part(args.part)
     if args.merge and part:

@@ -104,12 +104,20 @@ struct Pipeline {
 #[pymethods]
 impl Pipeline {
     #[new]
-    #[pyo3(signature = (body_height_m=1.75, model_rate_hz=60.0, max_wait_s=0.1))]
-    fn new(body_height_m: f64, model_rate_hz: f64, max_wait_s: f64) -> PyResult<Self> {
+    /// `distance_filter`: "pairs" (one EKF per pair) or "body" (one EKF over the whole
+    /// body, `PipelineConfig::body_filter`).
+    #[pyo3(signature = (body_height_m=1.75, model_rate_hz=60.0, max_wait_s=0.1, distance_filter="pairs"))]
+    fn new(body_height_m: f64, model_rate_hz: f64, max_wait_s: f64, distance_filter: &str) -> PyResult<Self> {
+        let body_filter = match distance_filter {
+            "pairs" => None,
+            "body" => Some(uip_fusion::body_ekf::BodyEkfConfig::default()),
+            other => return Err(PyValueError::new_err(format!("distance_filter {other:?}: expected \"pairs\" or \"body\""))),
+        };
         let config = uip_fusion::pipeline::PipelineConfig {
             body_height_m,
             model_rate_hz,
             max_wait_s,
+            body_filter,
             ..Default::default()
         };
         let inner = uip_fusion::pipeline::Pipeline::new(config).map_err(|e| PyValueError::new_err(e.to_string()))?;
