@@ -240,6 +240,19 @@ fn fuse_stream_with(sim: &Simulation, stream: &[(Notification, f64)], config: Pi
     Outcome { frames, pipeline: p }
 }
 
+/// The truth side of a fault-free run: each node's latency and the T-pose heading that
+/// align the simulator's truth with the pipeline's frames (no frames of its own).
+fn truth_run(sim: &Simulation, clean: &Outcome) -> Run {
+    let latency_s = SensorId::ALL.map(|id| {
+        let truth = &sim.truth.imu[id.index()];
+        let offset = clean.pipeline.clock_offset_s(id).unwrap();
+        median(truth.iter().map(|s| f64::from(s.node_time_us) * 1e-6 + offset - s.time_s).collect())
+    });
+    let pelvis = SensorId::Pelvis.index();
+    let tpose_heading = sim.truth.frames[0].sensor_to_world[pelvis] * sim.truth.nodes[pelvis].mount.sensor_to_segment.inverse();
+    Run { sim: sim.clone(), frames: Vec::new(), latency_s, tpose_heading }
+}
+
 /// Orientation error of node `n` per frame (time after the prefix, degrees).
 fn errors(run: &Run, frames: &[(Frame, f64)], n: usize) -> Vec<(f64, f64)> {
     let align = run.tpose_heading.inverse();
@@ -285,14 +298,7 @@ fn live_faults() {
     // Fault-free reference: the latency per node and the error to compare with.
     let clean_stream = inject(&sim, Fault::None);
     let clean = fuse_stream(&sim, &clean_stream, true);
-    let latency_s = SensorId::ALL.map(|id| {
-        let truth = &sim.truth.imu[id.index()];
-        let offset = clean.pipeline.clock_offset_s(id).unwrap();
-        median(truth.iter().map(|s| f64::from(s.node_time_us) * 1e-6 + offset - s.time_s).collect())
-    });
-    let pelvis = SensorId::Pelvis.index();
-    let tpose_heading = sim.truth.frames[0].sensor_to_world[pelvis] * sim.truth.nodes[pelvis].mount.sensor_to_segment.inverse();
-    let run = Run { sim: sim.clone(), frames: Vec::new(), latency_s, tpose_heading };
+    let run = truth_run(&sim, &clean);
     let clean_err: Vec<Vec<(f64, f64)>> = (0..SENSOR_COUNT).map(|n| errors(&run, &clean.frames, n)).collect();
     let expected = clean.frames.len();
 
@@ -470,14 +476,8 @@ fn body_filter_through_faults() {
     let sim = simulate(&motion, 1.75, &config, 7);
     let body = PipelineConfig { body_filter: Some(Default::default()), ..PipelineConfig::default() };
     let clean = fuse_stream_with(&sim, &inject(&sim, Fault::None), body.clone());
-    let latency_s = SensorId::ALL.map(|id| {
-        let truth = &sim.truth.imu[id.index()];
-        let offset = clean.pipeline.clock_offset_s(id).unwrap();
-        median(truth.iter().map(|s| f64::from(s.node_time_us) * 1e-6 + offset - s.time_s).collect())
-    });
-    let pelvis = SensorId::Pelvis.index();
-    let tpose_heading = sim.truth.frames[0].sensor_to_world[pelvis] * sim.truth.nodes[pelvis].mount.sensor_to_segment.inverse();
-    let as_run = |o: &Outcome| Run { sim: sim.clone(), frames: o.frames.iter().map(|(f, _)| f.clone()).collect(), latency_s, tpose_heading };
+    let reference = truth_run(&sim, &clean);
+    let as_run = |o: &Outcome| Run { frames: o.frames.iter().map(|(f, _)| f.clone()).collect(), ..reference.clone() };
     let mut failures = Vec::new();
     for fault in [Fault::LossBursts, Fault::Reordering, Fault::NodeGone(1.0), Fault::NodeGone(5.0), Fault::AllGone(5.0), Fault::Reboot { status: false }] {
         let label = fault.label();

@@ -41,6 +41,7 @@ pub fn import_file(path: &Path) -> uip_motion::Motion {
 }
 
 /// One simulated session fused by the pipeline.
+#[derive(Clone)]
 pub struct Run {
     pub sim: Simulation,
     pub frames: Vec<Frame>,
@@ -342,6 +343,21 @@ pub enum OracleAcc {
     Pipeline,
 }
 
+/// Every node's gravity-free world acceleration at truth frame `fr`, in the truth world:
+/// the simulator's, or the pipeline's frame at that instant (its latency added, turned
+/// back by the T-pose heading; the simulator's before the pipeline has one).
+pub fn oracle_accelerations(run: &Run, acc: OracleAcc, fr: &uip_sim::FrameTruth) -> [DVec3; SENSOR_COUNT] {
+    core::array::from_fn(|n| {
+        let truth = fr.free_accel_world_mps2[n];
+        if acc == OracleAcc::Truth {
+            return truth;
+        }
+        let host = fr.time_s + run.latency_s[n];
+        let i = run.frames.partition_point(|f| f.time_s <= host);
+        i.checked_sub(1).and_then(|i| run.frames.get(i)).map_or(truth, |f| run.tpose_heading * f.acc_world[n])
+    })
+}
+
 /// Runs one [`uip_fusion::pair_ekf::PairEkf`] per pair outside the pipeline, on the
 /// truth time line: predict at the 60 Hz truth frames, fuse every completed exchange at
 /// the first frame at or after its time, with its true distance plus (if `noisy`) the
@@ -359,22 +375,11 @@ pub fn oracle_ekf(run: &Run, config: uip_fusion::pair_ekf::PairEkfConfig, acc: O
     let mut raw = [f64::NAN; PAIR_COUNT];
     let mut ex = t.uwb.iter().filter(|e| e.complete).peekable();
     let (mut fe, mut re, mut fo, mut ro) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let align = run.tpose_heading;
-    // Pipeline frames by time, for the Pipeline source.
-    let frame_acc = |n: usize, time: f64| -> Option<DVec3> {
-        let host = time + run.latency_s[n];
-        let i = run.frames.partition_point(|f| f.time_s <= host);
-        let f = run.frames.get(i.checked_sub(1)?)?;
-        Some(align * f.acc_world[n])
-    };
     for k in 1..t.frames.len() {
         let fr = &t.frames[k];
         let time = fr.time_s;
         if k >= start_k.saturating_sub(60) {
-            let a: [DVec3; SENSOR_COUNT] = core::array::from_fn(|n| match acc {
-                OracleAcc::Truth => fr.free_accel_world_mps2[n],
-                OracleAcc::Pipeline => frame_acc(n, time).unwrap_or(fr.free_accel_world_mps2[n]),
-            });
+            let a = oracle_accelerations(run, acc, fr);
             for pair in Pair::all() {
                 if let Some(f) = filters[pair.index()].as_mut() {
                     f.predict(dt, a[pair.a().index()], a[pair.b().index()]).unwrap();
@@ -444,22 +449,12 @@ pub fn oracle_body(run: &Run, config: uip_fusion::body_ekf::BodyEkfConfig, acc: 
     let mut raw = [f64::NAN; PAIR_COUNT];
     let mut ex = t.uwb.iter().filter(|e| e.complete).peekable();
     let (mut fe, mut re) = (Vec::new(), Vec::new());
-    let align = run.tpose_heading;
-    let frame_acc = |n: usize, time: f64| -> Option<DVec3> {
-        let host = time + run.latency_s[n];
-        let i = run.frames.partition_point(|f| f.time_s <= host);
-        let f = run.frames.get(i.checked_sub(1)?)?;
-        Some(align * f.acc_world[n])
-    };
     let mut last_round_s = f64::NEG_INFINITY;
     for k in 1..t.frames.len() {
         let fr = &t.frames[k];
         let time = fr.time_s;
         if k >= start_k.saturating_sub(60) {
-            let a: [DVec3; SENSOR_COUNT] = core::array::from_fn(|n| match acc {
-                OracleAcc::Truth => fr.free_accel_world_mps2[n],
-                OracleAcc::Pipeline => frame_acc(n, time).unwrap_or(fr.free_accel_world_mps2[n]),
-            });
+            let a = oracle_accelerations(run, acc, fr);
             match filter.as_mut() {
                 Some(f) => f.predict(dt, &a).unwrap(),
                 None => {
