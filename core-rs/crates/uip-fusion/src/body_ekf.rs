@@ -127,12 +127,6 @@ impl BodyEkf {
         slot(id).map_or(DVec3::ZERO, |s| DVec3::from_slice(&self.x[s..s + 3]))
     }
 
-    /// Node `id`'s velocity relative to the pelvis node, m/s.
-    #[must_use]
-    pub fn velocity_mps(&self, id: SensorId) -> DVec3 {
-        slot(id).map_or(DVec3::ZERO, |s| DVec3::from_slice(&self.x[VEL + s..VEL + s + 3]))
-    }
-
     /// The filtered distance of `pair`, m.
     #[must_use]
     pub fn distance_m(&self, pair: Pair) -> f64 {
