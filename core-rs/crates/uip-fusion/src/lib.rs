@@ -2,8 +2,9 @@
 //!
 //! Raw node packets in, model-ready frames out: per-node orientation (VQF 6D) and
 //! calibration, UWB ranging from broadcast timestamps, range calibration and gating,
-//! the per-pair EKF that stabilises distances under occlusion, frame timing at the model
-//! rate, and the one definition of the model's input features. See `ARCHITECTURE.md`.
+//! the per-pair EKFs (or one EKF over the whole body) that stabilise distances under
+//! occlusion, frame timing at the model rate, and the one definition of the model's
+//! input features. See `ARCHITECTURE.md`.
 
 pub mod bench;
 pub mod body_ekf;
