@@ -194,6 +194,8 @@ def main(argv: list[str] | None = None) -> list[Path]:
     ap.add_argument("--out", type=Path, help="output dir (default <runs>/onnx; public/models to ship)")
     ap.add_argument("--check-shards", type=Path, default=REPO / "train/data/train", help="split with a clip for the parity check")
     ap.add_argument("--check-frames", type=int, default=300)
+    ap.add_argument("--distance-filter", choices=("pairs", "body"),
+                    help="the distance filter of the training data (default: from its shards' meta.json)")
     ap.add_argument("--allow-dirty", action="store_true",
                     help="export from a tree with uncommitted changes (experiments; the sidecar's git gets -dirty)")
     a = ap.parse_args(sys.argv[1:] if argv is None else argv)
@@ -205,9 +207,11 @@ def main(argv: list[str] | None = None) -> list[Path]:
         ck = torch.load(run / "best.pt" if (run / "best.pt").is_file() else run / "ckpt.pt", map_location="cpu", weights_only=False)
         model = UIPModel(ModelConfig(**ck["model_args"]))
         model.load_state_dict(ck["model"])
+        data_dir = Path(ck["config"]["data_dir"])
         extra = {"git": git, "train": {"git": ck.get("git"), "step": ck["step"], "best_val_loss": ck["best_val_loss"],
                                        "data_dir": ck["config"]["data_dir"]},
-                 "training_data": training_data_note(Path(ck["config"]["data_dir"]))}
+                 "training_data": training_data_note(data_dir),
+                 "distance_filter": a.distance_filter or training_distance_filter(data_dir)}
         path = export_model(model, out, extra)
         paths.append(path)
         try:
@@ -217,6 +221,19 @@ def main(argv: list[str] | None = None) -> list[Path]:
         except (OSError, ValueError) as e:
             print(f"{path}: parity check skipped ({e})")
     return paths
+
+
+def training_distance_filter(data_dir: Path) -> str:
+    """The pipeline's distance filter that made the training shards (`BuildConfig.distance_filter`;
+    builds before it had only the pair filters). The app fuses the ranges the same way
+    (the sidecar's `distance_filter`), so it must be known, not guessed."""
+    meta = (data_dir if data_dir.is_absolute() else REPO / data_dir) / "meta.json"
+    try:
+        config = json.loads(meta.read_text())["builder"]["config"]
+    except (OSError, KeyError, ValueError) as e:
+        raise SystemExit(f"{meta}: cannot tell which distance filter made the training data ({e}); "
+                         "pass --distance-filter") from e
+    return config.get("distance_filter", "pairs")
 
 
 def training_data_note(data_dir: Path) -> str:

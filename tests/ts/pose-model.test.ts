@@ -12,7 +12,7 @@ import { createPipelineApi } from '../../web/src/features/live-capture/worker/pi
 import { JOINTS, MODEL_INPUT, POSE } from '../../web/src/generated/layout';
 import type { AvatarPoses } from '../../web/src/features/viewer/shared/avatar-messages';
 import { packBatch } from '../../web/src/features/live-capture/shared/batch';
-import { layoutRange } from '../../web/src/features/live-capture/shared/pipeline-config';
+import { layoutRange, type DistanceFilter } from '../../web/src/features/live-capture/shared/pipeline-config';
 import { PoseModel } from '../../web/src/features/pose/worker/pose-model';
 import { checkSidecar } from '../../web/src/features/pose/shared/pose-layout';
 
@@ -26,15 +26,17 @@ beforeAll(async () => {
 });
 
 const shippedSidecar = () => JSON.parse(readFileSync(new URL('models/uip.json', PUBLIC), 'utf8'));
-const loadModel = async () => {
-  const sidecar = checkSidecar(shippedSidecar(), 'models/uip.json');
+/** The shipped model; `distanceFilter` stands in for its sidecar's. */
+const loadModel = async (distanceFilter?: DistanceFilter) => {
+  const sidecar = checkSidecar({ ...shippedSidecar(), ...(distanceFilter ? { distance_filter: distanceFilter } : {}) }, 'models/uip.json');
   return PoseModel.fromBytes(ort as never, readFileSync(new URL('models/uip.onnx', PUBLIC)), sidecar);
 };
 
 /** The demo stream through a fresh pipeline in steps of `perStep` notifications; the
- * avatar's poses, when asked for, as the worker posts them to its port. */
-async function run(perStep: number, avatar = false) {
-  const api = createPipelineApi(async () => wasm, () => loadModel());
+ * avatar's poses, when asked for, as the worker posts them to its port. `sidecarFilter`:
+ * the model's sidecar names that distance filter. */
+async function run(perStep: number, avatar = false, sidecarFilter?: DistanceFilter) {
+  const api = createPipelineApi(async () => wasm, () => loadModel(sidecarFilter));
   const posted: AvatarPoses[] = [];
   const channel = avatar ? new MessageChannel() : undefined;
   if (channel) {
@@ -121,6 +123,31 @@ describe('pose model in the worker pipeline', () => {
       expect(Array.from(p.pose)).toEqual(Array.from(g.subarray(po, po + POSE.stride)));
       expect(p.rest).toEqual(rest);
     }
+  }, 120_000);
+
+  it("fuses the ranges with the filter the model's sidecar names", async () => {
+    const pairs = await run(40);
+    const body = await run(40, false, 'body');
+    expect(pairs.opened.distanceFilter).toBe('pairs'); // the shipped sidecar names none: its data came from the pair filters
+    expect(body.opened.distanceFilter).toBe('body');
+    const { layout } = pairs;
+    const [d0, dn] = layoutRange(layout, 'distance_m')!;
+    const [po] = layoutRange(layout, 'pose_local_wxyz')!;
+    const count = pairs.frames.length / layout.stride;
+    expect(body.frames.length / layout.stride).toBe(count);
+    let posed = 0;
+    let differ = 0;
+    for (let k = 0; k < count; k++) {
+      const f = pairs.frames.subarray(k * layout.stride, (k + 1) * layout.stride);
+      const g = body.frames.subarray(k * layout.stride, (k + 1) * layout.stride);
+      if (!Number.isFinite(f[po]!)) continue;
+      posed++;
+      expect(g.subarray(d0, d0 + dn).every(Number.isFinite)).toBe(true);
+      if (g.subarray(d0, d0 + dn).some((v, i) => Math.abs(v - f[d0 + i]!) > 1e-3)) differ++;
+    }
+    expect(posed).toBeGreaterThan(200);
+    expect(differ).toBeGreaterThan(0.9 * posed); // another filter, not the same one twice
+    expect(() => checkSidecar({ ...shippedSidecar(), distance_filter: 'kalman' }, 'x.json')).toThrow(/distance_filter "kalman"/);
   }, 120_000);
 
   it('refuses a sidecar of another format, and the session runs on without poses', async () => {

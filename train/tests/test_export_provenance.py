@@ -75,6 +75,14 @@ def test_main_refuses_before_writing_and_records_the_commit(repo, monkeypatch):
         export.main(args)
     assert not out.exists()
 
-    export.main(args + ["--allow-dirty"])
+    with pytest.raises(SystemExit, match="distance filter"):  # no shards to say which filter made the data
+        export.main(args + ["--allow-dirty"])
+    export.main(args + ["--allow-dirty", "--distance-filter", "pairs"])
     side = json.loads((out / "imu_only.json").read_text())
     assert side["git"] == f"{head}-dirty" and side["train"]["git"] == "0123abc"
+    assert side["distance_filter"] == "pairs"
+    data = repo / "train/data/train"  # shards whose builder used the body filter: the sidecar says so
+    data.mkdir(parents=True)
+    (data / "meta.json").write_text(json.dumps({"clips": [], "builder": {"git": None, "config": {"distance_filter": "body"}}}))
+    export.main(args + ["--allow-dirty"])
+    assert json.loads((out / "imu_only.json").read_text())["distance_filter"] == "body"

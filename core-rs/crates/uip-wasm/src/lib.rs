@@ -71,12 +71,25 @@ struct PipelineConfigJson {
     model_rate_hz: Option<f64>,
     body_height_m: Option<f64>,
     max_wait_ms: Option<f64>,
+    distance_filter: Option<DistanceFilterJson>,
+}
+
+/// Which filter fuses the ranges: the one the pose model was trained with (its sidecar's
+/// `distance_filter`).
+#[derive(serde::Deserialize, Clone, Copy)]
+#[serde(rename_all = "lowercase")]
+enum DistanceFilterJson {
+    /// One EKF per pair.
+    Pairs,
+    /// One EKF over the whole body (`PipelineConfig::body_filter`).
+    Body,
 }
 
 #[wasm_bindgen]
 impl Pipeline {
-    /// `config_json`: `{"model_rate_hz": 60, "body_height_m": 1.75, "max_wait_ms": 100}`,
-    /// every key optional. Throws on unknown keys or invalid values.
+    /// `config_json`: `{"model_rate_hz": 60, "body_height_m": 1.75, "max_wait_ms": 100,
+    /// "distance_filter": "pairs"}` (or `"body"`), every key optional. Throws on unknown keys
+    /// or invalid values.
     #[wasm_bindgen(constructor)]
     pub fn new(config_json: &str) -> Result<Pipeline, JsValue> {
         let parsed: PipelineConfigJson = if config_json.trim().is_empty() {
@@ -93,6 +106,9 @@ impl Pipeline {
         }
         if let Some(v) = parsed.max_wait_ms {
             config.max_wait_s = v / 1000.0;
+        }
+        if let Some(DistanceFilterJson::Body) = parsed.distance_filter {
+            config.body_filter = Some(uip_fusion::body_ekf::BodyEkfConfig::default());
         }
         let inner = uip_fusion::pipeline::Pipeline::new(config).map_err(|e| js_error("config", &e.to_string()))?;
         Ok(Pipeline { inner, out: Vec::new() })

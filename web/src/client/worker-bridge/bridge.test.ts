@@ -24,7 +24,7 @@ describe('PipelineBridge', () => {
   const slowApi = (log: string[]) => ({
     async open() {
       log.push('open');
-      return { layout: { stride: 1, time_s: 0 }, coreKind: 'pipeline', protocolVersion: 1 };
+      return { layout: { stride: 1, time_s: 0 }, distanceFilter: 'pairs', coreKind: 'pipeline', protocolVersion: 1 };
     },
     async step(batch: { bytes: Uint8Array }) {
       log.push(`step ${batch.bytes.length}`);

@@ -29,7 +29,7 @@ function fakeBridge(log: string[]) {
   const b: SessionBridge = {
     async open() {
       log.push('open');
-      return { layout: { stride: 1, time_s: 0 }, coreKind: 'pipeline', protocolVersion: 1 };
+      return { layout: { stride: 1, time_s: 0 }, distanceFilter: 'pairs', coreKind: 'pipeline', protocolVersion: 1 };
     },
     async step(_s, batch: NotificationBatch, nowMs, wantStats) {
       const got: string[] = [];

@@ -7,7 +7,14 @@ export interface PipelineConfig {
   model_rate_hz: number;
   /** Wearer's height, m (scales the body model and plausible-distance bounds). */
   body_height_m: number;
+  /** Which filter fuses the ranges: one EKF per pair, or one over the whole body. The
+   * worker sets the one the pose model was trained with (its sidecar's); 'pairs' without. */
+  distance_filter?: DistanceFilter;
 }
+
+/** The core's distance filters (`uip_fusion::pair_ekf`, `uip_fusion::body_ekf`). */
+export type DistanceFilter = 'pairs' | 'body';
+export const DISTANCE_FILTERS: readonly DistanceFilter[] = ['pairs', 'body'];
 
 export const defaultPipelineConfig: PipelineConfig = { model_rate_hz: 60, body_height_m: 1.75 };
 
@@ -61,6 +68,8 @@ export interface OpenOptions {
 
 export interface OpenResult {
   layout: FrameLayout;
+  /** The filter the core fuses the ranges with. */
+  distanceFilter: DistanceFilter;
   coreKind: CoreKind;
   protocolVersion: number;
   /** The pose model that runs, when one does. */

@@ -145,7 +145,6 @@ export function createPipelineApi(loadModule: () => Promise<CoreModule>, loadPos
       const mod = await loaded();
       session?.core.free();
       session = undefined;
-      const core = new mod.Pipeline(JSON.stringify(config));
       let pose: PoseModel | undefined;
       let poseError: string | undefined;
       if (options.poseModelUrl) {
@@ -156,10 +155,14 @@ export function createPipelineApi(loadModule: () => Promise<CoreModule>, loadPos
           poseError = e instanceof Error ? e.message : String(e);
         }
       }
+      // The ranges are fused the way the model's training data fused them.
+      const distanceFilter = pose?.sidecar.distance_filter ?? config.distance_filter ?? 'pairs';
+      const core = new mod.Pipeline(JSON.stringify({ ...config, distance_filter: distanceFilter }));
       session = { core, layout: pose ? withPoseFields(CORE_FRAME_LAYOUT) : CORE_FRAME_LAYOUT, pose, posed: false };
       const s = pose?.sidecar;
       return {
         layout: session.layout,
+        distanceFilter,
         coreKind: 'pipeline',
         protocolVersion: mod.protocolVersion(),
         poseModel: s ? { name: s.model, params: s.params, licence: s.licence, pelvis_rest_m: s.pelvis_rest_m } : undefined,

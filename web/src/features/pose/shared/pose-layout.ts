@@ -3,7 +3,7 @@
 // The layouts come from the core (generated/layout.ts); the sidecar is checked against
 // them when the model loads, so a model exported for another layout never runs.
 import { JOINTS, MODEL_INPUT, PAIRS, POSE, SENSORS } from '../../../generated/layout';
-import { layoutEntries, type FrameLayout } from '../../live-capture/shared/pipeline-config';
+import { DISTANCE_FILTERS, layoutEntries, type DistanceFilter, type FrameLayout } from '../../live-capture/shared/pipeline-config';
 
 export type PoseField = keyof typeof POSE.fields;
 
@@ -32,6 +32,9 @@ export interface PoseModelSidecar {
   licence: string;
   /** Pelvis rest position on the canonical body, m (the model's root position starts at 0). */
   pelvis_rest_m: [number, number, number];
+  /** The distance filter of the model's training data; absent: 'pairs' (exports before the
+   * body filter). The core must fuse the ranges the same way. */
+  distance_filter?: DistanceFilter;
 }
 
 export const SIDECAR_FORMAT = 'uip-pose-onnx/1';
@@ -78,5 +81,8 @@ export function checkSidecar(json: unknown, url: string): PoseModelSidecar {
   }
   if (!Array.isArray(s.joints) || !same(s.joints, JOINTS)) fail(`joints ${JSON.stringify(s.joints)}, the core's ${JSON.stringify(JOINTS)}`);
   if (!Array.isArray(s.pelvis_rest_m) || s.pelvis_rest_m.length !== 3 || !s.pelvis_rest_m.every(Number.isFinite)) fail('no pelvis_rest_m');
+  if (s.distance_filter !== undefined && !DISTANCE_FILTERS.includes(s.distance_filter)) {
+    fail(`distance_filter ${JSON.stringify(s.distance_filter)}: this core has ${DISTANCE_FILTERS.join(' and ')}`);
+  }
   return s as PoseModelSidecar;
 }
