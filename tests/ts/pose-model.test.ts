@@ -82,6 +82,9 @@ async function run(perStep: number, avatar = false, sidecarFilter?: DistanceFilt
   return { layout: opened.layout, frames: all, opened, posted };
 }
 
+/** Frame `k` of a run's frames. */
+const frameOf = (r: { layout: { stride: number }; frames: Float32Array }, k: number) => r.frames.subarray(k * r.layout.stride, (k + 1) * r.layout.stride);
+
 describe('pose model in the worker pipeline', () => {
   it('poses the demo after its T-pose, the same whatever the step size', async () => {
     const small = await run(1);
@@ -97,8 +100,8 @@ describe('pose model in the worker pipeline', () => {
     let posed = 0;
     let worst = 0;
     for (let k = 0; k < count; k++) {
-      const f = small.frames.subarray(k * layout.stride, (k + 1) * layout.stride);
-      const g = big.frames.subarray(k * layout.stride, (k + 1) * layout.stride);
+      const f = frameOf(small, k);
+      const g = frameOf(big, k);
       expect(g[to]).toBe(f[to]);
       if (!Number.isFinite(f[po]!)) continue;
       posed++;
@@ -116,7 +119,7 @@ describe('pose model in the worker pipeline', () => {
     expect(poses).toHaveLength(posed);
     let at = 0;
     for (let k = 0; k < count; k++) {
-      const g = big.frames.subarray(k * layout.stride, (k + 1) * layout.stride);
+      const g = frameOf(big, k);
       if (!Number.isFinite(g[po]!)) continue;
       const p = poses[at++]!;
       expect(p.t).toBe(g[to]);
@@ -138,8 +141,8 @@ describe('pose model in the worker pipeline', () => {
     let posed = 0;
     let differ = 0;
     for (let k = 0; k < count; k++) {
-      const f = pairs.frames.subarray(k * layout.stride, (k + 1) * layout.stride);
-      const g = body.frames.subarray(k * layout.stride, (k + 1) * layout.stride);
+      const f = frameOf(pairs, k);
+      const g = frameOf(body, k);
       if (!Number.isFinite(f[po]!)) continue;
       posed++;
       expect(g.subarray(d0, d0 + dn).every(Number.isFinite)).toBe(true);

@@ -230,9 +230,9 @@ impl Pipeline {
         config: crate::body_ekf::BodyEkfConfig,
     ) -> PairOutputs {
         let pelvis = SensorId::Pelvis.index();
-        if node_stale.iter().all(|&s| s) {
-            // Nobody is delivering: hold the body as it was.
-        } else if let Some(body) = self.body.as_mut() {
+        // Nobody delivering: the body is held as it was.
+        let anyone = node_stale.iter().any(|&s| !s);
+        if let Some(body) = self.body.as_mut().filter(|_| anyone) {
             if t - body.time_s() > MAX_PREDICT_DT_S {
                 self.body = None; // everyone gone too long to predict through: start over
             } else {
