@@ -27,6 +27,15 @@
 //! range unchanged and is held only by the accelerations; a zero-mean prior on each
 //! node's relative velocity, once per ranging round, keeps it from drifting (body parts
 //! move back and forth around each other).
+//!
+//! A gate alone can lock a filter out: once a node's estimate is off by more than the
+//! gate's reach while its covariance still claims confidence, every one of its ranges is
+//! refused and it is dead-reckoned away for good (a CMU playground clip walked a wrist 8 m
+//! off in 4 s). So, as the pair filters do, a node whose ranges have been refused
+//! more often than fused ([`BodyEkfConfig::max_net_rejections`]) counts as lost: its
+//! position uncertainty is widened to cover the innovation and the range is fused, and the
+//! next round's other ranges pin it down again (the pelvis lost: the others' common
+//! offset widened).
 
 use glam::DVec3;
 use uip_proto::{Pair, SensorId, SENSOR_COUNT};
@@ -43,6 +52,10 @@ const VEL: usize = 3 * TRACKED;
 
 type StateVec = Vector<STATE_DIM>;
 
+/// Position uncertainty a lost node is given on top of the innovation, m: about the reach
+/// of a limb, so the next ranges can place it anywhere on the body.
+const LOST_POSITION_STD_M: f64 = 0.5;
+
 /// Settings of a [`BodyEkf`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BodyEkfConfig {
@@ -55,9 +68,19 @@ pub struct BodyEkfConfig {
     /// velocity, m/s, applied by [`BodyEkf::apply_velocity_prior`]; `None` for none.
     /// Default 1.0 (2.0 did as well, none 0.1–0.2 cm worse).
     pub velocity_prior_std_mps: Option<f64>,
-    /// Mahalanobis gate on a range's normalised innovation squared (1 dof). Default 50
-    /// (7σ): gross outliers only.
+    /// Mahalanobis gate on a range's normalised innovation squared (1 dof). Default 200
+    /// (14σ): gross outliers only. In fast motion the filter's covariance understates
+    /// its error (the accelerations' orientation errors grow with the motion), and a
+    /// tighter gate refused good ranges there: at 50 a playground clip (CMU 01_12)
+    /// reacquired a wrist again and again, 12.5 cm RMSE against 6.0 cm at 200; on 300
+    /// train clips 50 and 200 give the same 3.58 cm.
     pub gate_nis: f64,
+    /// When a node's refused ranges outnumber its fused ones by more than this (each of
+    /// its five pairs counts; a fused range takes one off, never below zero) the node is
+    /// taken as lost and reacquired (module docs). A count, not a run: a lost node can
+    /// have a pair whose length its wrong place happens to keep. Default 6; a tracked
+    /// node has most of its ranges fused, so the count only grows when it is lost.
+    pub max_net_rejections: u32,
     /// Initial per-axis position uncertainty, m (the wearer's T-pose against the body
     /// model's).
     pub initial_position_std_m: f64,
@@ -70,7 +93,8 @@ impl Default for BodyEkfConfig {
         BodyEkfConfig {
             acc_std_mps2: 1.0,
             velocity_prior_std_mps: Some(1.0),
-            gate_nis: 50.0,
+            gate_nis: 200.0,
+            max_net_rejections: 6,
             initial_position_std_m: 0.1,
             initial_velocity_std_mps: 0.1,
         }
@@ -83,6 +107,9 @@ pub struct BodyEkf {
     config: BodyEkfConfig,
     x: StateVec,
     p: Mat<STATE_DIM>,
+    /// Each node's refused ranges less its fused ones, never below zero, by
+    /// [`SensorId::index`] (a lost node can still have a pair or two pass the gate).
+    rejections: [u32; SENSOR_COUNT],
 }
 
 /// Index of `id`'s position in the state, or `None` for the pelvis (the origin).
@@ -118,7 +145,7 @@ impl BodyEkf {
         }
         let (sp, sv) = (config.initial_position_std_m.powi(2), config.initial_velocity_std_mps.powi(2));
         let p = Mat::from_diagonal(core::array::from_fn(|i| if i < VEL { sp } else { sv }));
-        Ok(BodyEkf { config, x, p })
+        Ok(BodyEkf { config, x, p, rejections: [0; SENSOR_COUNT] })
     }
 
     /// Node `id`'s mount relative to the pelvis node's, world frame, m.
@@ -235,11 +262,65 @@ impl BodyEkf {
         if !nis.is_finite() {
             return Err(EkfError::Diverged);
         }
-        if nis > self.config.gate_nis {
+        let (a, b) = (pair.a().index(), pair.b().index());
+        if nis <= self.config.gate_nis {
+            self.apply(&h, innovation, variance_m2)?;
+            self.rejections[a] = self.rejections[a].saturating_sub(1);
+            self.rejections[b] = self.rejections[b].saturating_sub(1);
+            return Ok(UpdateOutcome::Accepted { innovation, nis });
+        }
+        self.rejections[a] += 1;
+        self.rejections[b] += 1;
+        let lost = [pair.a(), pair.b()].map(|id| self.rejections[id.index()] > self.config.max_net_rejections);
+        if !lost.contains(&true) {
             return Ok(UpdateOutcome::Rejected { innovation, nis });
         }
-        self.apply(&h, innovation, variance_m2)?;
-        Ok(UpdateOutcome::Accepted { innovation, nis })
+        // Lost: what the filter believed about the node is forgotten. Its position
+        // (the pelvis's: everyone's common offset) gets an uncertainty that covers the
+        // innovation and the body's size, its velocity zero with the prior's uncertainty,
+        // its correlations with the rest none; then the range is fused, and the next
+        // ranges relocate it.
+        let backup = self.clone();
+        let grow = innovation * innovation + LOST_POSITION_STD_M * LOST_POSITION_STD_M;
+        let grow_v = self.config.velocity_prior_std_mps.unwrap_or(1.0).powi(2);
+        for (id, _) in [pair.a(), pair.b()].into_iter().zip(lost).filter(|&(_, l)| l) {
+            match slot(id) {
+                Some(s) => {
+                    for block in [s, VEL + s] {
+                        for i in block..block + 3 {
+                            for j in 0..STATE_DIM {
+                                self.p.0[i][j] = 0.0;
+                                self.p.0[j][i] = 0.0;
+                            }
+                        }
+                    }
+                    for axis in 0..3 {
+                        self.p.0[s + axis][s + axis] = grow;
+                        self.p.0[VEL + s + axis][VEL + s + axis] = grow_v;
+                        self.x[VEL + s + axis] = 0.0; // the velocity that carried it away
+                    }
+                }
+                None => {
+                    for k in 0..TRACKED {
+                        for l in 0..TRACKED {
+                            for axis in 0..3 {
+                                self.p.0[3 * k + axis][3 * l + axis] += grow;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        if let Err(e) = self.apply(&h, innovation, variance_m2) {
+            *self = backup;
+            return Err(e);
+        }
+        for (id, l) in [pair.a(), pair.b()].into_iter().zip(lost) {
+            if l {
+                self.rejections[id.index()] = 0;
+            }
+        }
+        Ok(UpdateOutcome::Reacquired { innovation })
     }
 
     /// The zero-mean prior on every node's relative velocity
@@ -401,6 +482,40 @@ mod tests {
     }
 
     #[test]
+    fn a_lost_node_is_found_again() {
+        // The filter is sure of a left wrist 3 m from where it is: most of its ranges
+        // lie far outside the gate (two pass: the wrong place keeps their lengths).
+        // Without reacquisition it would stay there.
+        // A body that is not flat (knees forward, head back), so that the other nodes
+        // tell a wrist in front of them from its mirror image behind.
+        let mut truth = layout();
+        truth[SensorId::LeftKnee.index()].z = 0.3;
+        truth[SensorId::RightKnee.index()].z = 0.25;
+        truth[SensorId::Head.index()].z = -0.2;
+        let mut start = truth;
+        start[SensorId::LeftWrist.index()] += DVec3::new(0.0, -2.4, 1.8);
+        let config = BodyEkfConfig { initial_position_std_m: 0.01, ..Default::default() };
+        let mut f = BodyEkf::new(&start, config).unwrap();
+        let mut outcomes = Vec::new();
+        for _round in 0..25 {
+            for _ in 0..4 {
+                f.predict(0.01, &[DVec3::ZERO; SENSOR_COUNT]).unwrap();
+            }
+            for pair in Pair::all() {
+                outcomes.push(f.update_range(pair, distance(&truth, pair), 0.051f64.powi(2)).unwrap());
+            }
+            f.apply_velocity_prior().unwrap();
+        }
+        assert!(outcomes.iter().any(|o| matches!(o, UpdateOutcome::Reacquired { .. })));
+        // The ranges fix the shape, not its rotation about the pelvis: the distances are
+        // what must come back (locked out, the wrist's stay 2.5 m off), within what the
+        // relinearisation from 3 m away leaves in a second.
+        for pair in Pair::all() {
+            assert!((f.distance_m(pair) - distance(&truth, pair)).abs() < 0.15, "{pair:?}");
+        }
+    }
+
+    #[test]
     fn bad_inputs_are_refused_and_leave_the_state_alone() {
         let mut f = BodyEkf::new(&layout(), BodyEkfConfig::default()).unwrap();
         let before = f.clone();
@@ -413,8 +528,9 @@ mod tests {
         assert!(matches!(f.predict(0.0, &[DVec3::ZERO; SENSOR_COUNT]), Err(EkfError::BadTimeStep { .. })));
         assert_eq!(f, before);
         // A wild range is gated out, not fused.
-        assert!(matches!(f.update_range(pair, 25.0, 0.051f64.powi(2)), Ok(UpdateOutcome::Rejected { .. })));
-        assert_eq!(f, before);
+        let mut gated = f.clone();
+        assert!(matches!(gated.update_range(pair, 25.0, 0.051f64.powi(2)), Ok(UpdateOutcome::Rejected { .. })));
+        assert_eq!((gated.x, gated.p), (before.x, before.p));
         let mut bad = BodyEkfConfig::default();
         bad.acc_std_mps2 = -1.0;
         assert_eq!(BodyEkf::new(&layout(), bad), Err(EkfError::BadConfig));
