@@ -33,16 +33,22 @@ test('Web Bluetooth missing: explains, offers the demo, and the demo streams', a
 
   await page.click('#notice-demo');
   await until(page, () => document.querySelector('[data-testid=source-state]')?.dataset.kind === 'demo', null, { what: 'demo running' });
-  // Every node's packets are counted, and keep coming.
+  // Every node's packets are counted ...
   await until(
     page,
     () => [...document.querySelectorAll('tr[data-node] [data-col=packets]')].every((c) => Number(c.dataset.value) > 20),
     null,
     { what: 'packets from all six nodes' },
   );
+  // ... and keep coming: a later panel refresh counts more (waited for, not timed: on a
+  // loaded machine the panel may refresh late, and that is not a stalled stream).
   const before = await packetsOf(page, 'head');
-  await page.waitForTimeout(600);
-  assert.ok((await packetsOf(page, 'head')) > before, 'packet count grows');
+  await until(
+    page,
+    (b) => Number(document.querySelector('tr[data-node="head"] [data-col="packets"]')?.dataset.value || 0) > b,
+    before,
+    { what: 'the packet count to grow' },
+  );
   // The demo stream has no loss; rate, battery and distances show.
   const rate = await page.$eval('tr[data-node="left_wrist"] [data-col="rate"]', (c) => Number(c.dataset.value));
   assert.ok(rate > 80 && rate < 120, `IMU rate ≈ 100 Hz, got ${rate}`);
