@@ -5,7 +5,8 @@
 //! 25 Hz node-solved ranges for all 15 pairs, in gateway frames, for a moving body
 //! (each node on its own smooth rotation and a swaying distance). Running it exercises
 //! the whole per-frame path: decoding, clock mapping, six VQF filters, interpolation,
-//! 15 pair EKF predictions and range updates, at 60 frames per simulated second.
+//! the distance filter's predictions and range updates (15 pair EKFs or the body EKF, as
+//! the config says), at 60 frames per simulated second.
 
 use uip_proto::{
     encode, AccelRange, Body, Gateway, GyroRange, ImuBatch, ImuSample, LinkQuality, Packet, RangeEntry,
@@ -89,10 +90,11 @@ fn gateway(round: u16, seq: u16, count: u8, inner: &[u8]) -> Vec<u8> {
     encode_vec(&Packet { node: SensorId::Pelvis, seq, body: Body::Gateway(Gateway::new(round, count, inner)) })
 }
 
-/// Runs the pipeline over the workload; returns the number of frames produced.
+/// Runs a pipeline with `config` over the workload; returns the number of frames
+/// produced (0 for a config the pipeline refuses).
 #[must_use]
-pub fn run(workload: &[Notification]) -> usize {
-    let Ok(mut pipeline) = Pipeline::new(PipelineConfig::default()) else { return 0 };
+pub fn run(workload: &[Notification], config: PipelineConfig) -> usize {
+    let Ok(mut pipeline) = Pipeline::new(config) else { return 0 };
     let mut frames = 0;
     for (t, bytes) in workload {
         pipeline.push_bytes(bytes, *t);

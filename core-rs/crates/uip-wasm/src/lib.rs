@@ -194,11 +194,17 @@ pub fn bench_workload(seconds: f64) -> js_sys_array::Workload {
     js_sys_array::Workload::from(w)
 }
 
-/// Runs the benchmark over a workload and returns the number of frames (timed by the
-/// caller).
+/// Runs the benchmark over a workload with the distance filter `"pairs"` or `"body"` and
+/// returns the number of frames (timed by the caller).
 #[wasm_bindgen(js_name = benchRun)]
-pub fn bench_run(workload: &js_sys_array::Workload) -> usize {
-    uip_fusion::bench::run(&workload.items)
+pub fn bench_run(workload: &js_sys_array::Workload, distance_filter: &str) -> Result<usize, JsError> {
+    let body_filter = match distance_filter {
+        "pairs" => None,
+        "body" => Some(uip_fusion::body_ekf::BodyEkfConfig::default()),
+        other => return Err(JsError::new(&format!("distance filter {other:?}: expected \"pairs\" or \"body\""))),
+    };
+    let config = uip_fusion::pipeline::PipelineConfig { body_filter, ..Default::default() };
+    Ok(uip_fusion::bench::run(&workload.items, config))
 }
 
 mod js_sys_array {
