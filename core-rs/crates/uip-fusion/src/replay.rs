@@ -212,6 +212,76 @@ impl<F: Replayable> Replayed<F> {
         outcome.ok_or(EkfError::Diverged)
     }
 
+    /// Fuses several measurements, each at its own time, as [`Replayed::measure_at`] one
+    /// after the other in time order would (ties in the order given), but replaying the
+    /// steps since the earliest only once: a ranging round's 15 ranges, 40–90 ms late,
+    /// cost one replay instead of 15. Returns each measurement's outcome, in the order
+    /// given; a measurement that fails leaves the state as if it had not been given.
+    pub fn measure_all_at(&mut self, measurements: &[(f64, F::Measurement)]) -> Vec<Result<UpdateOutcome, EkfError>> {
+        let mut results: Vec<Result<UpdateOutcome, EkfError>> = vec![Err(EkfError::Diverged); measurements.len()];
+        let mut order: Vec<usize> = (0..measurements.len()).collect();
+        order.sort_by(|&a, &b| measurements[a].0.total_cmp(&measurements[b].0));
+        // Too old to place: fused on arrival, as `measure_at` does, before the rest.
+        let placeable = order.partition_point(|&i| measurements[i].0 < self.anchor_time_s);
+        for &i in &order[..placeable] {
+            results[i] = self.measure_at(measurements[i].0, measurements[i].1);
+        }
+        let order = &order[placeable..];
+        let Some(&first) = order.first() else { return results };
+        let Some(at) = self.events.iter().position(|l| l.event.time() > measurements[first].0) else {
+            // Nothing to replay: all at or after the newest input.
+            for &i in order {
+                results[i] = self.measure_at(measurements[i].0, measurements[i].1);
+            }
+            return results;
+        };
+        // The inputs from `at` on, merged with the measurements in time order: each goes
+        // after every input of its time or earlier, a prediction step spanning it split.
+        let mut merged: Vec<(Event<F::Input, F::Measurement>, Option<usize>)> = Vec::new();
+        let mut tail = self.events.range(at..).map(|l| l.event);
+        let mut pending = tail.next();
+        for &i in order {
+            let t = measurements[i].0;
+            while let Some(event) = pending {
+                if event.time() > t {
+                    if let Event::Predict { t_end, dt, input } = event {
+                        let t_start = t_end - dt;
+                        if t > t_start {
+                            merged.push((Event::Predict { t_end: t, dt: t - t_start, input }, None));
+                            pending = Some(Event::Predict { t_end, dt: t_end - t, input });
+                        }
+                    }
+                    break;
+                }
+                merged.push((event, None));
+                pending = tail.next();
+            }
+            merged.push((Event::Measure { t, m: measurements[i].1 }, Some(i)));
+        }
+        merged.extend(pending.into_iter().chain(tail).map(|e| (e, None)));
+        let mut replayed = self.events[at].before.clone();
+        let mut logged = Vec::with_capacity(merged.len());
+        for (event, index) in merged {
+            let before = replayed.clone();
+            match (event.apply(&mut replayed), index) {
+                (Ok(outcome), Some(i)) => results[i] = outcome.ok_or(EkfError::Diverged),
+                // A failed measurement changed nothing: it is not logged either.
+                (Err(err), Some(i)) => {
+                    results[i] = Err(err);
+                    continue;
+                }
+                // Replayed steps fail only where they failed the first time.
+                (_, None) => {}
+            }
+            logged.push(Logged { before, event });
+        }
+        replayed.keep_unlogged(&self.current);
+        self.current = replayed;
+        self.events.truncate(at);
+        self.events.extend(logged);
+        results
+    }
+
     /// Forgets inputs older than the window: the oldest kept one's `before` is the anchor.
     fn trim(&mut self) {
         while let Some(l) = self.events.front() {
@@ -311,6 +381,37 @@ mod tests {
         let (p, l) = (punctual.relative_position_m(), late.filter().relative_position_m());
         assert!((p - l).length() < 1e-9, "punctual {p} vs replayed {l}");
         assert_eq!(late.stale_ranges(), 0);
+    }
+
+    #[test]
+    fn measurements_fused_together_equal_measurements_fused_one_by_one() {
+        // Batches of late ranges (some in the same step, one too old for the window, one
+        // newer than the last prediction) give the state that one call each gives.
+        let mut one = ReplayPairEkf::new(PairEkf::new(x(0.0), config()).unwrap(), 0.0);
+        let mut all = one.clone();
+        let dt = 1.0 / 60.0;
+        for k in 1..=120 {
+            let t = k as f64 * dt;
+            let acc = a(t - dt / 2.0);
+            one.predict_to(t, DVec3::ZERO, acc).unwrap();
+            all.predict_to(t, DVec3::ZERO, acc).unwrap();
+            if k % 6 == 0 {
+                // In time order, ties kept: the reference is one measure_at call each.
+                let times = [t - 0.3, t - 0.09, t - 0.07, t - 0.07, t - 0.0605, t + 0.001];
+                let batch: Vec<(f64, (f64, f64))> =
+                    times.iter().enumerate().map(|(n, &tr)| (tr, (x(tr.max(0.0)).length() + 0.01 * n as f64, 0.05f64.powi(2)))).collect();
+                let each: Vec<_> = batch.iter().map(|&(tr, m)| one.measure_at(tr, m)).collect();
+                // The batch is given out of order (the two at t - 0.07 keep theirs).
+                let shuffled = [5, 2, 0, 3, 4, 1].map(|n| batch[n]);
+                let out = all.measure_all_at(&shuffled);
+                let together: Vec<_> = (0..6).map(|n| out[[2, 5, 1, 3, 4, 0][n]]).collect();
+                assert_eq!(each.iter().map(Result::is_ok).collect::<Vec<_>>(), together.iter().map(Result::is_ok).collect::<Vec<_>>());
+            }
+        }
+        let (o, a) = (one.filter().relative_position_m(), all.filter().relative_position_m());
+        assert!((o - a).length() < 1e-9, "one by one {o} vs together {a}");
+        assert_eq!(one.stale_ranges(), all.stale_ranges());
+        assert!(all.stale_ranges() > 0);
     }
 
     #[test]

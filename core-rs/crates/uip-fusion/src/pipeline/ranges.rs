@@ -243,34 +243,44 @@ impl Pipeline {
                 }
             }
         }
-        for r in due_ranges {
-            let nlos = r.quality != 0 && r.quality < self.config.nlos_quality_threshold;
-            let sigma = if nlos { self.config.range_sigma_nlos_m } else { self.config.range_sigma_los_m };
-            let state = &mut self.pairs[r.pair.index()];
-            if self.body.is_none() {
-                let mounts = self.tpose_mounts_m.map(|m| m - self.tpose_mounts_m[pelvis]);
-                match BodyEkf::new(&mounts, config) {
-                    Ok(f) => self.body = Some(ReplayBodyEkf::new(f, t)),
-                    Err(_) => {
-                        state.counters.rejected += 1;
-                        continue;
+        if !due_ranges.is_empty() && self.body.is_none() {
+            let mounts = self.tpose_mounts_m.map(|m| m - self.tpose_mounts_m[pelvis]);
+            match BodyEkf::new(&mounts, config) {
+                Ok(f) => self.body = Some(ReplayBodyEkf::new(f, t)),
+                Err(_) => {
+                    for r in &due_ranges {
+                        self.pairs[r.pair.index()].counters.rejected += 1;
                     }
                 }
             }
-            let Some(body) = self.body.as_mut() else { continue };
-            if r.host_s - self.body_prior_host_s > BODY_PRIOR_SPACING_S {
-                // Counted nowhere: a pseudo-measurement, not a range.
-                let _ = body.measure_at(r.host_s, BodyMeasurement::VelocityPrior);
-                self.body_prior_host_s = r.host_s;
-            }
-            let m = BodyMeasurement::Range { pair: r.pair, distance_m: r.distance_m, variance_m2: sigma * sigma };
-            match body.measure_at(r.host_s, m) {
-                Ok(o) if o.is_fused() => {
-                    state.counters.accepted += 1;
-                    state.last_range_host_s = Some(r.host_s);
+        }
+        if let Some(body) = self.body.as_mut() {
+            // The round's ranges in one batch (one replay of the steps since the earliest),
+            // a velocity prior ahead of the first range of each new round.
+            let mut batch = Vec::with_capacity(due_ranges.len() + 2);
+            let mut pair_of = Vec::with_capacity(due_ranges.len() + 2);
+            for r in &due_ranges {
+                if r.host_s - self.body_prior_host_s > BODY_PRIOR_SPACING_S {
+                    batch.push((r.host_s, BodyMeasurement::VelocityPrior));
+                    pair_of.push(None); // counted nowhere: a pseudo-measurement, not a range
+                    self.body_prior_host_s = r.host_s;
                 }
-                Ok(UpdateOutcome::Skipped) | Err(_) => state.counters.rejected += 1,
-                Ok(_) => state.counters.outliers += 1,
+                let nlos = r.quality != 0 && r.quality < self.config.nlos_quality_threshold;
+                let sigma = if nlos { self.config.range_sigma_nlos_m } else { self.config.range_sigma_los_m };
+                batch.push((r.host_s, BodyMeasurement::Range { pair: r.pair, distance_m: r.distance_m, variance_m2: sigma * sigma }));
+                pair_of.push(Some((r.pair, r.host_s)));
+            }
+            for (outcome, pair) in body.measure_all_at(&batch).into_iter().zip(pair_of) {
+                let Some((pair, host_s)) = pair else { continue };
+                let state = &mut self.pairs[pair.index()];
+                match outcome {
+                    Ok(o) if o.is_fused() => {
+                        state.counters.accepted += 1;
+                        state.last_range_host_s = Some(host_s);
+                    }
+                    Ok(UpdateOutcome::Skipped) | Err(_) => state.counters.rejected += 1,
+                    Ok(_) => state.counters.outliers += 1,
+                }
             }
         }
         let mut out = self.outputs(t);
