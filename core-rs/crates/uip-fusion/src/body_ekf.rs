@@ -52,6 +52,55 @@ const VEL: usize = 3 * TRACKED;
 
 type StateVec = Vector<STATE_DIM>;
 
+/// A measurement row `h` with at most six non-zero entries (a range touches two nodes'
+/// positions, a velocity prior one entry). `P h` and `hᵀ P h` then cost 30 × 6 products
+/// instead of 30 × 30: per frame the filter reads 15 distance variances and fuses about
+/// six ranges, and the dense products were most of its time.
+#[derive(Debug, Clone, Copy)]
+struct SparseRow {
+    index: [usize; 6],
+    value: [f64; 6],
+    len: usize,
+}
+
+impl SparseRow {
+    const EMPTY: SparseRow = SparseRow { index: [0; 6], value: [0.0; 6], len: 0 };
+
+    fn unit(i: usize) -> Self {
+        let mut row = Self::EMPTY;
+        row.push_entry(i, 1.0);
+        row
+    }
+
+    fn push_entry(&mut self, i: usize, v: f64) {
+        self.index[self.len] = i;
+        self.value[self.len] = v;
+        self.len += 1;
+    }
+
+    fn entries(&self) -> impl Iterator<Item = (usize, f64)> + '_ {
+        self.index[..self.len].iter().copied().zip(self.value[..self.len].iter().copied())
+    }
+
+    /// `P h`.
+    fn times(&self, p: &Mat<STATE_DIM>) -> StateVec {
+        core::array::from_fn(|i| self.entries().map(|(j, v)| p.0[i][j] * v).sum())
+    }
+
+    /// `hᵀ v`.
+    fn dot(&self, v: &StateVec) -> f64 {
+        self.entries().map(|(j, h)| h * v[j]).sum()
+    }
+
+    fn dense(&self) -> StateVec {
+        let mut h = [0.0; STATE_DIM];
+        for (j, v) in self.entries() {
+            h[j] = v;
+        }
+        h
+    }
+}
+
 /// Position uncertainty a lost node is given on top of the innovation, m: about the reach
 /// of a limb, so the next ranges can place it anywhere on the body.
 const LOST_POSITION_STD_M: f64 = 0.5;
@@ -163,7 +212,7 @@ impl BodyEkf {
     /// Variance of [`BodyEkf::distance_m`], m² (first order).
     #[must_use]
     pub fn distance_variance_m2(&self, pair: Pair) -> f64 {
-        self.range_jacobian(pair).map_or(f64::INFINITY, |(h, _)| self.p.quadratic_form(&h))
+        self.range_jacobian(pair).map_or(f64::INFINITY, |(h, _)| h.dot(&h.times(&self.p)))
     }
 
     /// Dead-reckons `dt_s` ahead with every node's gravity-free world acceleration, m/s²
@@ -226,19 +275,20 @@ impl BodyEkf {
 
     /// `(H, predicted range)` of `pair`'s range, or `None` when its two nodes sit on top of
     /// each other (no direction to linearise about).
-    fn range_jacobian(&self, pair: Pair) -> Option<(StateVec, f64)> {
+    fn range_jacobian(&self, pair: Pair) -> Option<(SparseRow, f64)> {
         let d = self.position_m(pair.b()) - self.position_m(pair.a());
         let length = d.length();
         if !(length > 1e-3) {
             return None;
         }
         let u = d / length;
-        let mut h = [0.0; STATE_DIM];
-        if let Some(s) = slot(pair.b()) {
-            h[s..s + 3].copy_from_slice(&u.to_array());
-        }
-        if let Some(s) = slot(pair.a()) {
-            h[s..s + 3].copy_from_slice(&(-u).to_array());
+        let mut h = SparseRow::EMPTY;
+        for (id, sign) in [(pair.b(), 1.0), (pair.a(), -1.0)] {
+            if let Some(s) = slot(id) {
+                for axis in 0..3 {
+                    h.push_entry(s + axis, sign * u[axis]);
+                }
+            }
         }
         Some((h, length))
     }
@@ -257,7 +307,7 @@ impl BodyEkf {
         }
         let Some((h, length)) = self.range_jacobian(pair) else { return Ok(UpdateOutcome::Skipped) };
         let innovation = distance_m - length;
-        let s = self.p.quadratic_form(&h) + variance_m2;
+        let s = h.dot(&h.times(&self.p)) + variance_m2;
         let nis = innovation * innovation / s;
         if !nis.is_finite() {
             return Err(EkfError::Diverged);
@@ -332,22 +382,20 @@ impl BodyEkf {
     pub fn apply_velocity_prior(&mut self) -> Result<(), EkfError> {
         let Some(std) = self.config.velocity_prior_std_mps else { return Ok(()) };
         for i in VEL..STATE_DIM {
-            let mut h = [0.0; STATE_DIM];
-            h[i] = 1.0;
-            self.apply(&h, -self.x[i], std * std)?;
+            self.apply(&SparseRow::unit(i), -self.x[i], std * std)?;
         }
         Ok(())
     }
 
     /// Kalman step in Joseph form; commits only a finite result.
-    fn apply(&mut self, h: &StateVec, innovation: f64, variance: f64) -> Result<(), EkfError> {
-        let ph = self.p.mul_vec(h);
-        let s: f64 = h.iter().zip(&ph).map(|(a, b)| a * b).sum::<f64>() + variance;
+    fn apply(&mut self, h: &SparseRow, innovation: f64, variance: f64) -> Result<(), EkfError> {
+        let ph = h.times(&self.p);
+        let s = h.dot(&ph) + variance;
         if s.is_nan() || s <= 0.0 {
             return Err(EkfError::Diverged);
         }
         let k = ph.map(|v| v / s);
-        let Some(p) = self.p.joseph_update(&k, h, variance).symmetrized_covariance() else {
+        let Some(p) = self.p.joseph_update(&k, &h.dense(), variance).symmetrized_covariance() else {
             return Err(EkfError::Diverged);
         };
         let x: StateVec = core::array::from_fn(|i| self.x[i] + innovation * k[i]);
