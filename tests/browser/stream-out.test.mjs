@@ -243,11 +243,10 @@ test('stream out: uip relay -> python-osc gets the app pose as VMC and VRChat OS
   await until(page, () => document.querySelector('[data-testid=stream-state]')?.dataset.state === 'reconnecting', null, { what: 'panel: relay gone' });
   console.log(`relay killed: ${await page.getByTestId('stream-state').textContent()}`);
   // Counted from here: the avatar's count restarts with each source, and the replay's
-  // last poses may still be counted until the demo's first arrive.
+  // last poses may still be counted until the demo's first arrive, so the demo may still
+  // be in its calibration prefix: waited for (up to 15 s), not timed.
   const posesBefore = await page.evaluate(() => window.uip.avatar.poses);
-  await page.waitForTimeout(1500);
-  const posesAfter = await page.evaluate(() => window.uip.avatar.poses);
-  assert.ok(posesAfter > posesBefore + 30, `capture stalled: ${posesBefore} -> ${posesAfter} poses`);
+  await until(page, (b) => window.uip.avatar.poses > b + 30, posesBefore, { what: `capture to go on (from ${posesBefore} poses)` });
   // The browser's own console line for the refused reconnection is expected.
   assert.deepEqual(errors.filter((e) => !/WebSocket connection to 'ws:\/\/127\.0\.0\.1:\d+\/' failed/.test(e)), []);
   await page.close();
