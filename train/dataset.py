@@ -10,11 +10,12 @@
 For every clip of `../shared/data/mocap/splits.json` (archives read in place with
 `tarfile`), or of the folder `--source DIR`: import onto the canonical body
 (`uip_core.import_bvh` / `import_asf_amc` / `import_smpl`),
-augment (train only: left/right mirror, speed 0.8-1.2x, body height 1.5-2.0 m, and with
-`--reverse-fraction F` a share F of the clips played backwards; mount jitter is part of
+augment (train only: left/right mirror, speed 0.8-1.2x, body height 1.5-2.0 m, and half
+the clips played backwards, `--reverse-fraction F`; mount jitter is part of
 every simulation), simulate what six nodes would emit in the live wire
 format with a still T-pose prefix (`uip_core.simulate`), run the real host pipeline on
-it with the same calibration steps a user performs (`uip_core.Pipeline`), and store the
+it with the same calibration steps a user performs (`uip_core.Pipeline`, with the
+distance filter the app then runs: the body EKF, or `--distance-filter pairs`), and store the
 model inputs with ground truth in the shard format of `docs/dataset.md`.
 
 Deterministic: every random choice derives from `--seed` and the clip's name. Cached: a
@@ -83,7 +84,7 @@ class BuildConfig:
     test_height_m: float = 1.75
     speed_range: tuple = (0.8, 1.2)     # train only
     mirror_probability: float = 0.5     # train only
-    reverse_fraction: float = 0.0       # train only: this share of the clips (by name hash) played backwards
+    reverse_fraction: float = 0.5       # train only: this share of the clips (by name hash) played backwards
     min_clip_s: float = 1.0             # shorter clips are skipped (reported)
     contact_speed_mps: float = 0.1      # foot contact: slower than this ...
     contact_height_m: float = 0.05      # ... and this close to its lowest height in the clip
@@ -91,7 +92,7 @@ class BuildConfig:
     uwb_nlos_bias_per_fraction_m: float = 0.0  # 0: Eq. 11 (zero-mean); > 0: the NLOS-bias variant
     drop_round_fraction: float = 0.0
     missing_node: str = ""
-    distance_filter: str = "pairs"      # the pipeline's distance filter: "pairs" (15 pair EKFs) or "body" (one body EKF)
+    distance_filter: str = "body"       # the pipeline's distance filter: "body" (one body EKF) or "pairs" (15 pair EKFs)
 
 
 def shared_dir() -> Path:
@@ -697,7 +698,10 @@ def main(argv=None):
     if not 0.0 <= args.reverse_fraction <= 1.0:
         ap.error(f"--reverse-fraction {args.reverse_fraction}: must be within 0..1")
     cfg = BuildConfig(seed=args.seed, shard_frames=args.shard_frames, distance_filter=args.distance_filter)
-    split_cfg = {"train": dataclasses.replace(cfg, reverse_fraction=args.reverse_fraction), "test": cfg}
+    # Train-only augmentations are no-ops on the test split; reverse_fraction is zeroed there
+    # as well so the test build's key does not change with the train split's setting.
+    split_cfg = {"train": dataclasses.replace(cfg, reverse_fraction=args.reverse_fraction),
+                 "test": dataclasses.replace(cfg, reverse_fraction=0.0)}
     part = parse_part(args.part)
     if args.merge and part:
         ap.error("--merge and --part exclude each other")

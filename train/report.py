@@ -393,6 +393,9 @@ def render(res: dict, onnx: dict | None, runs: Path, out_path: Path, stage1: Pat
     return "\n".join(out)
 
 
+FILTER_NAMES = {"body": "one distance EKF over the whole body", "pairs": "one distance EKF per node pair"}
+
+
 def render_card(res: dict, runs: Path, sidecar: dict, stage1: Path | None = None) -> str:
     """public/models/model-card.md: what the shipped model is, on what data, under which terms, how good."""
     u = res["models"]["uip"]
@@ -434,8 +437,10 @@ def render_card(res: dict, runs: Path, sidecar: dict, stage1: Path | None = None
         "## Data and licence", "",
         "Trained on the **train split** of `../shared/data/mocap` (`splits.json`): Bandai Namco Research Motion "
         "Dataset 2 (**CC BY-NC 4.0**) and the CMU Graphics Lab BVH release (CMU terms: free for all uses, no resale), "
-        "retargeted onto the CC0 canonical body, worn by six simulated nodes (LSM6DS noise, DW1000 ranging, BLE "
-        "link) and fused by the app's own pipeline (`docs/dataset.md`). No SMPL model data was used or is shipped.", "",
+        "retargeted onto the CC0 canonical body and augmented (mirror, speed, height, time reversal), worn by six simulated nodes (LSM6DS noise, DW1000 ranging, BLE "
+        f"link) and fused by the app's own pipeline with {FILTER_NAMES[sidecar.get('distance_filter', 'pairs')]} "
+        "(`docs/dataset.md`; the sidecar's `distance_filter`, which the app then runs too). "
+        "No SMPL model data was used or is shipped.", "",
         "**Because the training data includes CC BY-NC 4.0 material, the trained weights are for non-commercial "
         "use only.** The code that trains them is ours (MIT OR Apache-2.0); a model trained on data with other "
         "terms carries those terms instead.", "",

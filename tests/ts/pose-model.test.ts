@@ -26,16 +26,19 @@ beforeAll(async () => {
 });
 
 const shippedSidecar = () => JSON.parse(readFileSync(new URL('models/uip.json', PUBLIC), 'utf8'));
-/** The shipped model; `distanceFilter` stands in for its sidecar's. */
-const loadModel = async (distanceFilter?: DistanceFilter) => {
-  const sidecar = checkSidecar({ ...shippedSidecar(), ...(distanceFilter ? { distance_filter: distanceFilter } : {}) }, 'models/uip.json');
+/** The shipped model; `distanceFilter` stands in for its sidecar's (`null`: a sidecar that
+ * names none, as those exported before the field existed). */
+const loadModel = async (distanceFilter?: DistanceFilter | null) => {
+  const { distance_filter: shipped, ...rest } = shippedSidecar();
+  const named = distanceFilter === undefined ? shipped : distanceFilter;
+  const sidecar = checkSidecar({ ...rest, ...(named ? { distance_filter: named } : {}) }, 'models/uip.json');
   return PoseModel.fromBytes(ort as never, readFileSync(new URL('models/uip.onnx', PUBLIC)), sidecar);
 };
 
 /** The demo stream through a fresh pipeline in steps of `perStep` notifications; the
  * avatar's poses, when asked for, as the worker posts them to its port. `sidecarFilter`:
  * the model's sidecar names that distance filter. */
-async function run(perStep: number, avatar = false, sidecarFilter?: DistanceFilter) {
+async function run(perStep: number, avatar = false, sidecarFilter?: DistanceFilter | null) {
   const api = createPipelineApi(async () => wasm, () => loadModel(sidecarFilter));
   const posted: AvatarPoses[] = [];
   const channel = avatar ? new MessageChannel() : undefined;
@@ -129,10 +132,10 @@ describe('pose model in the worker pipeline', () => {
   }, 120_000);
 
   it("fuses the ranges with the filter the model's sidecar names", async () => {
-    const pairs = await run(40);
-    const body = await run(40, false, 'body');
-    expect(pairs.opened.distanceFilter).toBe('pairs'); // the shipped sidecar names none: its data came from the pair filters
-    expect(body.opened.distanceFilter).toBe('body');
+    const body = await run(40);
+    const pairs = await run(40, false, null);
+    expect(body.opened.distanceFilter).toBe('body'); // the shipped sidecar's: its training data came from the body filter
+    expect(pairs.opened.distanceFilter).toBe('pairs'); // a sidecar that names none was trained on the pair filters
     const { layout } = pairs;
     const [d0, dn] = layoutRange(layout, 'distance_m')!;
     const [po] = layoutRange(layout, 'pose_local_wxyz')!;

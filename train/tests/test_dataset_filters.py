@@ -1,5 +1,5 @@
-"""`--distance-filter body`: the shards' distances come from one EKF over the whole body
-instead of the 15 pair filters, and are closer to the truth. On real clips: a walk (CMU
+"""`--distance-filter`: the shards' distances from one EKF over the whole body (the default)
+are closer to the truth than those of the 15 pair filters. On real clips: a walk (CMU
 02_01, ASF/AMC, cut to four seconds) and a playground clip (CMU 01_12)."""
 import dataclasses
 import tarfile
@@ -17,8 +17,8 @@ def distance_rmse_m(arrays) -> float:
 
 
 def test_the_body_filter_distances_are_closer_to_the_truth():
-    plain = dataset.BuildConfig(mirror_probability=0.0, speed_range=(1.0, 1.0))
-    _, pairs = dataset.process_clip(walk_job(plain))
+    plain = dataset.BuildConfig(mirror_probability=0.0, speed_range=(1.0, 1.0), reverse_fraction=0.0)
+    _, pairs = dataset.process_clip(walk_job(dataclasses.replace(plain, distance_filter="pairs")))
     _, body = dataset.process_clip(walk_job(dataclasses.replace(plain, distance_filter="body")))
     assert pairs is not None and body is not None
     assert np.array_equal(pairs["distance_true_m"], body["distance_true_m"]), "the same simulated session"

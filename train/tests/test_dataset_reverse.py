@@ -18,7 +18,7 @@ def walk_job(cfg: dataset.BuildConfig):
 
 
 def test_a_reversed_walk_walks_backwards_and_the_choice_is_by_name():
-    plain = dataset.BuildConfig(mirror_probability=0.0, speed_range=(1.0, 1.0))
+    plain = dataset.BuildConfig(mirror_probability=0.0, speed_range=(1.0, 1.0), reverse_fraction=0.0)
     fwd_meta, fwd = dataset.process_clip(walk_job(plain))
     rev_meta, rev = dataset.process_clip(walk_job(dataclasses.replace(plain, reverse_fraction=1.0)))
     assert fwd is not None and rev is not None, (fwd_meta, rev_meta)
