@@ -729,7 +729,7 @@ def main(argv=None):
                        "missing": {"missing_node": value}}.get(key)
             if variant is None or (key == "missing" and value not in SENSORS):
                 ap.error(f"bad --perturb {spec!r}")
-            build_split("test", args.out, dataclasses.replace(cfg, **variant), args.workers, args.limit,
+            build_split("test", args.out, dataclasses.replace(split_cfg["test"], **variant), args.workers, args.limit,
                         label=f"test-{key}-{value}", source=source)
         return
     for split in args.splits.split(","):
