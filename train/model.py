@@ -97,12 +97,29 @@ def effective_args(args: dict) -> dict:
 
 # --- rotations (torch, exportable to ONNX) -------------------------------------------------
 def cross(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    """a x b over the last axis: ONNX has no Cross op; as gathers of the cyclic shifts it is
-    seven graph nodes (the browser pays per node), written out per component nineteen."""
-    return take(a, -1, _NEXT) * take(b, -1, _PREV) - take(a, -1, _PREV) * take(b, -1, _NEXT)
+    """a x b over the last axis. ONNX has no Cross op; (a x b)_k = a_{k+1} b_{k+2} - a_{k+2} b_{k+1}
+    is the cyclic shift of a b_next - a_next b, and the difference and the shift are one
+    product with a constant: four graph nodes (the browser pays per node), the same values."""
+    both = torch.cat([a, b], -1)  # (..., 6)
+    swapped = take(both, -1, [3 + i for i in _NEXT] + _NEXT)  # (b_next, a_next)
+    return (both * swapped) @ _CROSS_SHIFT.to(both)
 
 
-_NEXT, _PREV = [1, 2, 0], [2, 0, 1]  # (a x b)_k = a_{k+1} b_{k+2} - a_{k+2} b_{k+1}
+_NEXT = [1, 2, 0]
+_CROSS_SHIFT = torch.zeros(6, 3)  # (a b_next, b a_next) -> the shift of their difference
+for _k in range(3):
+    _CROSS_SHIFT[_NEXT[_k], _k], _CROSS_SHIFT[3 + _NEXT[_k], _k] = 1.0, -1.0
+
+
+def unit(x: torch.Tensor) -> torch.Tensor:
+    """x / |x| over the last axis (F.normalize's values, eps 1e-12, in three graph nodes, not four)."""
+    return x / torch.linalg.vector_norm(x, dim=-1, keepdim=True).clamp_min(1e-12)
+
+
+def columns(*vs: torch.Tensor) -> torch.Tensor:
+    """Three (..., 3) vectors -> the (..., 3, 3) matrix with them as columns: torch.stack's
+    values, as a concat, a reshape and a transpose (three graph nodes, not four)."""
+    return torch.cat(vs, -1).reshape(*vs[0].shape[:-1], 3, 3).transpose(-1, -2)
 
 
 def take(x: torch.Tensor, dim: int, index: list[int]) -> torch.Tensor:
@@ -118,28 +135,37 @@ def rot6d_to_rotmat(x: torch.Tensor) -> torch.Tensor:
     parallel, one pass leaves b2 off orthogonal by the rounding of a small difference, which
     normalising amplifies (an untrained net gave 1e-5 errors in float32); the second pass
     brings that to float precision and is a no-op otherwise."""
-    b1 = F.normalize(x[..., 0:3], dim=-1)
+    b1 = unit(x[..., 0:3])
     b2 = x[..., 3:6]
     for _ in range(2):
-        b2 = F.normalize(b2 - (b1 * b2).sum(-1, keepdim=True) * b1, dim=-1)
-    return torch.stack([b1, b2, cross(b1, b2)], -1)  # columns
+        b2 = unit(b2 - (b1 * b2).sum(-1, keepdim=True) * b1)
+    return columns(b1, b2, cross(b1, b2))
+
+
+# Shepperd's four candidate quaternions, each scaled by 4x its largest component, as a linear
+# map of the matrix's nine entries (row-major) plus a constant: one MatMul in the graph, not
+# four stacks of sixteen differences.
+_QUAT_CANDIDATES = torch.zeros(9, 4, 4)
+_QUAT_ONE = torch.eye(4)  # the "1 +" of each diagonal candidate
+for _row, _terms in enumerate([
+    [{0: 1, 4: 1, 8: 1}, {7: 1, 5: -1}, {2: 1, 6: -1}, {3: 1, 1: -1}],
+    [{7: 1, 5: -1}, {0: 1, 4: -1, 8: -1}, {1: 1, 3: 1}, {2: 1, 6: 1}],
+    [{2: 1, 6: -1}, {1: 1, 3: 1}, {4: 1, 0: -1, 8: -1}, {5: 1, 7: 1}],
+    [{3: 1, 1: -1}, {2: 1, 6: 1}, {5: 1, 7: 1}, {8: 1, 0: -1, 4: -1}],
+]):
+    for _col, _coef in enumerate(_terms):
+        for _entry, _c in _coef.items():
+            _QUAT_CANDIDATES[_entry, _row, _col] = _c
+_QUAT_CANDIDATES = _QUAT_CANDIDATES.reshape(9, 16)
 
 
 def rotmat_to_quat_wxyz(m: torch.Tensor) -> torch.Tensor:
     """(..., 3, 3) -> (..., 4) unit wxyz, w >= 0 (Shepperd: from the largest component)."""
-    m00, m01, m02 = m[..., 0, 0], m[..., 0, 1], m[..., 0, 2]
-    m10, m11, m12 = m[..., 1, 0], m[..., 1, 1], m[..., 1, 2]
-    m20, m21, m22 = m[..., 2, 0], m[..., 2, 1], m[..., 2, 2]
-    tr = m00 + m11 + m22
-    cands = torch.stack([
-        torch.stack([1 + tr, m21 - m12, m02 - m20, m10 - m01], -1),
-        torch.stack([m21 - m12, 1 + 2 * m00 - tr, m01 + m10, m02 + m20], -1),
-        torch.stack([m02 - m20, m01 + m10, 1 + 2 * m11 - tr, m12 + m21], -1),
-        torch.stack([m10 - m01, m02 + m20, m12 + m21, 1 + 2 * m22 - tr], -1),
-    ], -2)  # (..., 4, 4): candidate quaternions, each scaled by 4x its largest component
-    best = torch.stack([tr, m00, m11, m22], -1).argmax(-1, keepdim=True)  # (..., 1)
-    q = torch.gather(cands, -2, best[..., None].expand(*best.shape[:-1], 1, 4))[..., 0, :]
-    q = F.normalize(q, dim=-1)
+    flat = m.reshape(*m.shape[:-2], 9) @ _QUAT_CANDIDATES.to(m) + _QUAT_ONE.reshape(16).to(m)  # (..., 16)
+    cands = flat.reshape(*m.shape[:-2], 4, 4)
+    diag = take(flat, -1, [0, 5, 10, 15])  # 4 q_k^2: the candidate whose own component is largest
+    pick = (diag.argmax(-1, keepdim=True) == torch.arange(4, device=m.device)).to(m.dtype)  # one-hot (..., 4)
+    q = unit((pick[..., None] * cands).sum(-2))
     return torch.where(q[..., :1] < 0, -q, q)
 
 
@@ -152,17 +178,29 @@ def forward_kinematics(rot_local: torch.Tensor, offsets: torch.Tensor,
     depth = {0: 0}
     for j in sorted({a for j in keys for a in ancestors(j)} - {0}):  # parents come before children in SMPL order
         depth[j] = depth[PARENTS[j]] + 1
-    # One level of the tree at a time, all its joints in one product.
+    # One level of the tree at a time, all its joints in one product; the locals read in one
+    # gather. A level below a single joint broadcasts it, and one whose joints are their
+    # parents' in order reads them as they are: no gather either way.
     levels = [[j for j in depth if depth[j] == d] for d in range(max(depth.values()) + 1)]
-    rots, poss = [rot_local[..., :1, :, :]], [torch.zeros_like(rot_local[..., :1, :, 0])]
-    for d in range(1, len(levels)):
-        parent = [levels[d - 1].index(PARENTS[j]) for j in levels[d]]
-        rot_p = take(rots[-1], -3, parent)
-        rots.append(rot_p @ take(rot_local, -3, levels[d]))
-        poss.append(take(poss[-1], -2, parent) + (rot_p @ take(offsets, 0, levels[d])[..., None])[..., 0])
     order = [j for level in levels for j in level]
+    locals_ = take(rot_local, -3, order).split([len(level) for level in levels], -3)
+    off = offsets[order][..., None].split([len(level) for level in levels], 0)  # (k, 3, 1) per level
+    rots, poss = [locals_[0]], [None]  # the root: its own rotation, at 0
+
+    def parents(x: torch.Tensor, d: int) -> torch.Tensor:
+        index = [levels[d - 1].index(PARENTS[j]) for j in levels[d]]
+        return x if len(levels[d - 1]) == 1 or index == list(range(len(levels[d - 1]))) else take(x, -3, index)
+
+    for d in range(1, len(levels)):
+        rot_p = parents(rots[-1], d)
+        rots.append(rot_p @ locals_[d])
+        step = rot_p @ off[d].to(rot_p)  # (..., k, 3, 1)
+        poss.append(step if poss[-1] is None else parents(poss[-1], d) + step)
+    poss[0] = torch.zeros_like(locals_[0][..., :1])
     pick = [order.index(j) for j in keys]
-    return take(torch.cat(rots, -3), -3, pick), take(torch.cat(poss, -2), -2, pick)
+    cat = lambda xs: xs[0] if len(xs) == 1 else torch.cat(xs, -3)  # noqa: E731
+    gather = lambda x: x if pick == list(range(x.shape[-3])) else take(x, -3, pick)  # noqa: E731
+    return gather(cat(rots)), gather(cat(poss))[..., 0]
 
 
 def ancestors(j: int) -> list[int]:
@@ -228,12 +266,16 @@ class DistanceGraphConv(nn.Module):
         self.register_buffer("eye", torch.eye(N_SENSORS), persistent=False)
 
     def forward(self, h: torch.Tensor, e: torch.Tensor) -> torch.Tensor:
-        c = self.a * e + self.b  # (B, T, 6, 6) Eq. 6
-        c = 0.5 * (c + c.transpose(-1, -2))  # symmetric: distance i-j is distance j-i
-        own = (c * self.eye).sum(-1, keepdim=True)  # (B, T, 6, 1)
-        h_self = self.m * (h @ self.w[0])  # (B, T, 6, f_out)
-        h_nb = self.m * (h @ self.w[1])  # (B, T, 6, f_out)
-        return own * h_self + (c * (1.0 - self.eye)) @ h_nb + self.bias  # Eq. 7
+        """h (B, T, 6, f_in) node features; e (B, T, 6, 6) edges, symmetric with a unit diagonal
+        (DAGCN builds them so). Then sym(A * E + B) = sym(A) * E + sym(B) and its diagonal is
+        the constant diag(sym(A) + sym(B)): the terms that read only parameters fold to
+        constants in the ONNX step, so the browser runs eight nodes per layer, not sixteen."""
+        a, b = 0.5 * (self.a + self.a.T), 0.5 * (self.b + self.b.T)  # Eq. 6, symmetric: i-j is j-i
+        off = 1.0 - self.eye
+        own = (a + b).diagonal()[:, None]  # (6, 1): C's diagonal
+        scale = torch.cat([own * self.m, self.m], -1)  # (6, 2 f_out): M, and the diagonal on the self path
+        h_self, h_nb = (h @ torch.cat([self.w[0], self.w[1]], -1) * scale).chunk(2, -1)
+        return h_self + ((a * off) * e + b * off) @ h_nb + self.bias  # Eq. 7
 
 
 _PAIR_I = [i for i, _ in PAIRS]
@@ -253,10 +295,13 @@ def distance_pull(pts: torch.Tensor, dist: torch.Tensor) -> torch.Tensor:
     = missing) -> (B, T, 6, 3): per node, the sum over its pairs of (measured - estimated
     distance) times the unit vector from its partner to it: the way the measurements would
     move it (a missing distance pulls nowhere)."""
-    diff = pair_vectors(pts)  # (B, T, 15, 3) from j to i
-    length = (diff.pow(2).sum(-1, keepdim=True) + 1e-9).sqrt()
-    residual = torch.where(torch.isfinite(dist), dist - length[..., 0], torch.zeros_like(dist))  # (B, T, 15)
-    return _PULL_SIGN.to(pts.dtype) @ (residual[..., None] * diff / length)  # (6, 15) @ (B, T, 15, 3)
+    sign = _PULL_SIGN.to(pts.dtype)
+    diff = sign.T @ pts  # (B, T, 15, 3) from j to i
+    length = torch.linalg.vector_norm(diff, dim=-1, keepdim=True) + 1e-9
+    ok = torch.isfinite(dist)[..., None]
+    measured = torch.where(ok, dist[..., None], torch.zeros_like(length))  # (B, T, 15, 1)
+    # (measured - length) / length along diff, as measured / length - 1: one node fewer
+    return sign @ ((measured / length - ok.to(pts.dtype)) * diff)  # (6, 15) @ (B, T, 15, 3)
 
 
 class Multilateration(nn.Module):
@@ -290,15 +335,23 @@ class Multilateration(nn.Module):
         d = torch.where(ok, dist, torch.zeros_like(dist))[..., None]  # (B, T, 15, 1)
         mask = ok.to(prior.dtype)[..., None]
         s = self.incidence.to(prior.dtype)
-        p = y = prior
+        # A step is nxt = y + step (pull - w (y - prior)), y' = nxt + momentum (nxt - p), p' = nxt:
+        # linear in (pull's terms, y, p) but for the prior's share, so with Y = (y', p') stacked
+        # it is one product with a constant and an add (fewer graph nodes a step).
+        m, eye = self.MOMENTUM, torch.eye(N_LEAVES, dtype=prior.dtype, device=prior.device)
+        nxt = torch.cat([step * s.T, (1.0 - step * w) * eye, 0.0 * eye], -1)  # (5, 25) on (terms, y, p)
+        y_next = (1.0 + m) * nxt - m * torch.cat([0.0 * s.T, 0.0 * eye, eye], -1)
+        update = torch.cat([y_next, nxt], -2)  # (10, 25): Y' from (terms, Y)
+        anchor = step * w * prior  # (B, T, 5, 3)
+        anchor = torch.cat([(1.0 + m) * anchor, anchor], -2)  # (B, T, 10, 3)
+        s_y = torch.cat([s, 0.0 * s], -1)  # (15, 10): reads y from Y
+        state = torch.cat([prior, prior], -2)  # (B, T, 10, 3): y, p
         for _ in range(self.steps):
-            diff = s @ y  # (B, T, 15, 3): p_i - p_j (the pelvis is the origin)
-            length = (diff.pow(2).sum(-1, keepdim=True) + 1e-9).sqrt()
-            pull = s.T @ ((d - length) * mask / length * diff)  # (B, T, 5, 3): towards the measured lengths
-            nxt = y + step * (pull - w * (y - prior))
-            y = nxt + self.MOMENTUM * (nxt - p)
-            p = nxt
-        return p
+            diff = s_y @ state  # (B, T, 15, 3): p_i - p_j (the pelvis is the origin)
+            length = torch.linalg.vector_norm(diff, dim=-1, keepdim=True) + 1e-9
+            terms = (d / length - mask) * diff  # towards the measured lengths
+            state = update @ torch.cat([terms, state], -2) + anchor
+        return state[..., N_LEAVES:, :]
 
 
 class DAGCN(nn.Module):
@@ -435,6 +488,12 @@ class TranslationIntegrator(nn.Module):
         return delta, root_pos, root_pos[:, -1], feet[:, -1], torch.ones_like(has_prev)
 
 
+# k (..., 3) @ this (3, 9) = the matrix [k]x, row-major, with [k]x v = k x v.
+_CROSS_MATRIX = torch.zeros(3, 9)
+for _l, _entry, _sign in ((2, 1, -1), (1, 2, 1), (2, 3, 1), (0, 5, -1), (1, 6, -1), (0, 7, 1)):
+    _CROSS_MATRIX[_l, _entry] = _sign
+
+
 def hinged_segment(bone: torch.Tensor, hinge: torch.Tensor, rest_bone: np.ndarray, rest_hinge: np.ndarray) -> torch.Tensor:
     """(..., S, 3, 3) global rotations of S segments whose bones point along `bone` (..., S, 3)
     and whose hinge axes, shared with the child segment each bends against, are `hinge`
@@ -444,9 +503,9 @@ def hinged_segment(bone: torch.Tensor, hinge: torch.Tensor, rest_bone: np.ndarra
     h0 = rest_hinge - (rest_hinge * u0).sum(-1, keepdims=True) * u0
     h0 = h0 / np.linalg.norm(h0, axis=-1, keepdims=True)
     rest = torch.as_tensor(np.stack([h0, u0, np.cross(h0, u0)], -1), dtype=bone.dtype, device=bone.device)  # (S, 3, 3)
-    u = F.normalize(bone, dim=-1)
-    h = F.normalize(hinge - (hinge * u).sum(-1, keepdim=True) * u, dim=-1)
-    return torch.stack([h, u, cross(h, u)], -1) @ rest.transpose(-1, -2)
+    u = unit(bone)
+    h = unit(hinge - (hinge * u).sum(-1, keepdim=True) * u)
+    return columns(h, u, cross(h, u)) @ rest.transpose(-1, -2)
 
 
 class AnalyticLimbs(nn.Module):
@@ -525,15 +584,17 @@ class AnalyticLimbs(nn.Module):
         spine = list(self.SPINE)
         rot_g, pos = forward_kinematics(chain, self.offsets, (0, *spine[:-1], self.HEAD_JOINT))
         top = pos[..., -1, :] - self.offsets[spine[0]]  # spine1 joint -> head joint (spine1 sits at its rest offset)
-        a, b = F.normalize(top, dim=-1), F.normalize(head - self.offsets[spine[0]], dim=-1)
+        a, b = unit(top), unit(head - self.offsets[spine[0]])
         normal = cross(a, b)
-        angle = torch.atan2(normal.norm(dim=-1), (a * b).sum(-1)) / len(spine)  # (B, T)
-        k = F.normalize(normal, dim=-1)
-        zero = torch.zeros_like(angle)
-        kx = torch.stack([zero, -k[..., 2], k[..., 1], k[..., 2], zero, -k[..., 0], -k[..., 1], k[..., 0], zero],
-                         -1).reshape(*angle.shape, 3, 3)
-        turn = (torch.eye(3, dtype=a.dtype, device=a.device) + torch.sin(angle)[..., None, None] * kx
-                + (1.0 - torch.cos(angle))[..., None, None] * (kx @ kx))[..., None, :, :]  # Rodrigues, (B, T, 1, 3, 3)
+        # The angle between a and b as 2 atan(|a - b| / |a + b|) (Kahan: accurate at any angle,
+        # and fewer graph nodes than atan2); at a = -b the ratio is inf, the angle pi.
+        angle = (2.0 / len(spine)) * torch.atan(torch.linalg.vector_norm(a - b, dim=-1)
+                                                / torch.linalg.vector_norm(a + b, dim=-1))  # (B, T)
+        k = unit(normal)
+        kx = (k @ _CROSS_MATRIX.to(k)).reshape(*angle.shape, 3, 3)  # k x . as a matrix
+        angle = angle[..., None, None]
+        turn = (torch.eye(3, dtype=a.dtype, device=a.device) + torch.sin(angle) * kx
+                + (1.0 - torch.cos(angle)) * (kx @ kx))[..., None, :, :]  # Rodrigues, (B, T, 1, 3, 3)
         parent = rot_g[..., :-1, :, :]  # globals of each spine joint's parent, before the turn
         # Turning joint j and all above it by `turn` about its own place, joint after joint,
         # leaves each joint's new local rotation parent^T turn parent local (the parents' own turns cancel).

@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from train.layout import ACC, DIST, N_REDUCED, PAIRS, PAIRS_OF_SENSOR, REDUCED_JOINTS
-from train.model import (DAGCN, ModelConfig, Multilateration, UIPModel, distance_aware_loss, accumulated_velocity_loss,
+from train.model import (DAGCN, DistanceGraphConv, ModelConfig, Multilateration, cross, forward_kinematics, UIPModel, distance_aware_loss, accumulated_velocity_loss,
                          distance_pull, edge_inputs, pairwise_distances, rot6d_to_rotmat, rotmat_to_quat_wxyz,
                          perturbed_truth, split_input, warm_start)
 from train.rotations import axis_angle_to_rotmat, rotmat_to_quat_wxyz as np_rotmat_to_quat
@@ -148,6 +148,53 @@ def test_rotation_conversions_match_numpy_including_half_turns():
     assert same.max() < 1e-9
     six = torch.tensor(m[..., :, :2].transpose(0, 2, 1).reshape(-1, 6))  # first two columns
     assert np.abs(rot6d_to_rotmat(six).numpy() - m).max() < 1e-9
+
+
+def test_graph_friendly_forms_compute_their_plain_definitions():
+    """The step's building blocks are written for few ONNX nodes (model.py says how); each
+    must still compute what it stands for: cross products, forward kinematics of any joint
+    subset, one DA-GCN layer (Eq. 6-7 as written) and the multilateration's momentum steps."""
+    from train.body.skeleton import forward_kinematics as np_forward_kinematics, load_body
+    gen = torch.Generator().manual_seed(0)
+    a, b = torch.randn(500, 3, generator=gen, dtype=torch.float64), torch.randn(500, 3, generator=gen, dtype=torch.float64)
+    assert torch.allclose(cross(a, b), torch.linalg.cross(a, b), atol=1e-12)
+    body = load_body()
+    local = rot6d_to_rotmat(torch.randn(3, 7, 24, 6, generator=gen, dtype=torch.float64))
+    rot_np, pos_np = np_forward_kinematics(local.numpy(), body)
+    for joints in (None, (10, 11), (0, 3, 6, 15), (13, 14, 16, 17), (20, 4, 0)):
+        rot, pos = forward_kinematics(local, torch.tensor(body.offsets_m), joints)
+        pick = list(range(24)) if joints is None else list(joints)
+        assert np.abs(rot.numpy() - rot_np[..., pick, :, :]).max() < 1e-12
+        assert np.abs(pos.numpy() - pos_np[..., pick, :]).max() < 1e-12
+    layer = DistanceGraphConv(9, 5).double()
+    with torch.no_grad():
+        for p in (layer.m, layer.a, layer.b, layer.bias):
+            p.copy_(torch.randn(p.shape, generator=gen, dtype=torch.float64))
+        h = torch.randn(2, 4, 6, 9, generator=gen, dtype=torch.float64)
+        e = torch.rand(2, 4, 6, 6, generator=gen, dtype=torch.float64)
+        e = 0.5 * (e + e.transpose(-1, -2)) * (1 - torch.eye(6, dtype=e.dtype)) + torch.eye(6, dtype=e.dtype)
+        c = layer.a * e + layer.b
+        c = 0.5 * (c + c.transpose(-1, -2))
+        own = (c * torch.eye(6, dtype=c.dtype)).sum(-1, keepdim=True)
+        plain = own * layer.m * (h @ layer.w[0]) + (c * (1 - torch.eye(6, dtype=c.dtype))) @ (layer.m * (h @ layer.w[1])) + layer.bias
+        assert torch.allclose(layer(h, e), plain, atol=1e-12)
+    geo = Multilateration(ModelConfig(geo_steps=7, geo_prior_weight=0.3)).double()
+    with torch.no_grad():
+        geo.log_w.copy_(torch.randn(5, generator=gen, dtype=torch.float64))
+        prior = 0.5 * torch.randn(2, 4, 5, 3, generator=gen, dtype=torch.float64)
+        dist = torch.rand(2, 4, 15, generator=gen, dtype=torch.float64) + 0.3
+        dist[0, 1, 3] = float("nan")
+        w, s = geo.log_w.exp()[:, None], geo.incidence.double()
+        ok = torch.isfinite(dist)[..., None]
+        d = torch.where(ok, dist[..., None], torch.zeros_like(dist[..., None]))
+        p = y = prior
+        for _ in range(7):  # gradient steps with momentum, as the class docstring says
+            diff = s @ y
+            length = diff.norm(dim=-1, keepdim=True)
+            pull = s.T @ ((d - length) * ok / length * diff)
+            nxt = y + (pull - w * (y - prior)) / (5.0 + w)
+            y, p = nxt + geo.MOMENTUM * (nxt - p), nxt
+        assert torch.allclose(geo(prior, dist), p, atol=1e-8)
 
 
 def test_rot6d_is_orthonormal_in_float32_for_nearly_parallel_columns():
