@@ -161,55 +161,26 @@ impl<F: Replayable> Replayed<F> {
 
     /// Fuses a measurement taken at `time_s`. At or after the newest prediction it is
     /// fused at once; within [`REPLAY_WINDOW_S`] before it, at its own time (module
-    /// docs); older, on arrival. Returns the measurement's own outcome.
+    /// docs); older, on arrival. Returns the measurement's own outcome: a batch of one
+    /// for [`Replayed::measure_all_at`].
     ///
     /// # Errors
     /// As [`Replayable::measure`]; everything is then as it was.
     pub fn measure_at(&mut self, time_s: f64, m: F::Measurement) -> Result<UpdateOutcome, EkfError> {
-        let first_later = self.events.iter().position(|l| l.event.time() > time_s);
-        let (Some(at), true) = (first_later, time_s >= self.anchor_time_s) else {
-            // Nothing to replay (in time), or too old to place: fuse now.
-            if time_s < self.anchor_time_s {
-                self.stale_ranges += 1;
-            }
-            let t = time_s.max(self.time_s);
-            let before = self.current.clone();
-            let outcome = self.current.measure(&m)?;
-            self.events.push_back(Logged { before, event: Event::Measure { t, m } });
-            return Ok(outcome);
-        };
-        // Only the inputs from `at` on are replayed, from the state logged before them.
-        let mut events: Vec<Event<F::Input, F::Measurement>> = self.events.range(at..).map(|l| l.event).collect();
-        let mut replayed = self.events[at].before.clone();
-        // A prediction step spanning the measurement's time is split there.
-        let mut insert = 0;
-        if let Event::Predict { t_end, dt, input } = events[0] {
-            let t_start = t_end - dt;
-            if time_s > t_start {
-                events[0] = Event::Predict { t_end: time_s, dt: time_s - t_start, input };
-                events.insert(1, Event::Predict { t_end, dt: t_end - time_s, input });
-                insert = 1;
-            }
+        self.measure_all_at(&[(time_s, m)]).pop().unwrap_or(Err(EkfError::Diverged))
+    }
+
+    /// Fuses a measurement now, logged at the newest time: nothing later to replay, or
+    /// too old to place (counted as stale).
+    fn fuse_on_arrival(&mut self, time_s: f64, m: F::Measurement) -> Result<UpdateOutcome, EkfError> {
+        if time_s < self.anchor_time_s {
+            self.stale_ranges += 1;
         }
-        events.insert(insert, Event::Measure { t: time_s, m });
-        let mut logged = Vec::with_capacity(events.len());
-        let mut outcome = None;
-        for (k, event) in events.into_iter().enumerate() {
-            let before = replayed.clone();
-            // Replayed steps fail only where they failed the first time (their inputs
-            // were checked then); such a step is skipped again.
-            match event.apply(&mut replayed) {
-                Ok(o) if k == insert => outcome = o,
-                Err(err) if k == insert => return Err(err),
-                _ => {}
-            }
-            logged.push(Logged { before, event });
-        }
-        replayed.keep_unlogged(&self.current);
-        self.current = replayed;
-        self.events.truncate(at);
-        self.events.extend(logged);
-        outcome.ok_or(EkfError::Diverged)
+        let t = time_s.max(self.time_s);
+        let before = self.current.clone();
+        let outcome = self.current.measure(&m)?;
+        self.events.push_back(Logged { before, event: Event::Measure { t, m } });
+        Ok(outcome)
     }
 
     /// Fuses several measurements, each at its own time, as [`Replayed::measure_at`] one
@@ -221,17 +192,17 @@ impl<F: Replayable> Replayed<F> {
         let mut results: Vec<Result<UpdateOutcome, EkfError>> = vec![Err(EkfError::Diverged); measurements.len()];
         let mut order: Vec<usize> = (0..measurements.len()).collect();
         order.sort_by(|&a, &b| measurements[a].0.total_cmp(&measurements[b].0));
-        // Too old to place: fused on arrival, as `measure_at` does, before the rest.
+        // Too old to place: fused on arrival, before the rest.
         let placeable = order.partition_point(|&i| measurements[i].0 < self.anchor_time_s);
         for &i in &order[..placeable] {
-            results[i] = self.measure_at(measurements[i].0, measurements[i].1);
+            results[i] = self.fuse_on_arrival(measurements[i].0, measurements[i].1);
         }
         let order = &order[placeable..];
         let Some(&first) = order.first() else { return results };
         let Some(at) = self.events.iter().position(|l| l.event.time() > measurements[first].0) else {
             // Nothing to replay: all at or after the newest input.
             for &i in order {
-                results[i] = self.measure_at(measurements[i].0, measurements[i].1);
+                results[i] = self.fuse_on_arrival(measurements[i].0, measurements[i].1);
             }
             return results;
         };
@@ -261,10 +232,14 @@ impl<F: Replayable> Replayed<F> {
         merged.extend(pending.into_iter().chain(tail).map(|e| (e, None)));
         let mut replayed = self.events[at].before.clone();
         let mut logged = Vec::with_capacity(merged.len());
+        let mut fused_any = false;
         for (event, index) in merged {
             let before = replayed.clone();
             match (event.apply(&mut replayed), index) {
-                (Ok(outcome), Some(i)) => results[i] = outcome.ok_or(EkfError::Diverged),
+                (Ok(outcome), Some(i)) => {
+                    results[i] = outcome.ok_or(EkfError::Diverged);
+                    fused_any = true;
+                }
                 // A failed measurement changed nothing: it is not logged either.
                 (Err(err), Some(i)) => {
                     results[i] = Err(err);
@@ -274,6 +249,10 @@ impl<F: Replayable> Replayed<F> {
                 (_, None) => {}
             }
             logged.push(Logged { before, event });
+        }
+        if !fused_any {
+            // Keep the log as it was, not its replay with prediction steps split.
+            return results;
         }
         replayed.keep_unlogged(&self.current);
         self.current = replayed;
@@ -412,6 +391,20 @@ mod tests {
         assert!((o - a).length() < 1e-9, "one by one {o} vs together {a}");
         assert_eq!(one.stale_ranges(), all.stale_ranges());
         assert!(all.stale_ranges() > 0);
+    }
+
+    #[test]
+    fn a_late_range_that_fails_leaves_filter_and_log_as_they_were() {
+        // A refused input inside the window must not leave its replay behind (the
+        // prediction step it would have split stays whole).
+        let mut f = ReplayPairEkf::new(PairEkf::new(x(0.0), config()).unwrap(), 0.0);
+        for k in 1..=30 {
+            f.predict_to(k as f64 / 60.0, DVec3::ZERO, a(k as f64 / 60.0)).unwrap();
+        }
+        let before = f.clone();
+        assert_eq!(f.update_range(0.4567, f64::NAN, 0.01), Err(EkfError::NonFiniteInput));
+        assert_eq!(f.measure_all_at(&[(0.4567, (f64::NAN, 0.01)), (0.46, (0.5, -1.0))]).iter().filter(|r| r.is_err()).count(), 2);
+        assert_eq!(f, before);
     }
 
     #[test]

@@ -258,20 +258,18 @@ impl Pipeline {
             // The round's ranges in one batch (one replay of the steps since the earliest),
             // a velocity prior ahead of the first range of each new round.
             let mut batch = Vec::with_capacity(due_ranges.len() + 2);
-            let mut pair_of = Vec::with_capacity(due_ranges.len() + 2);
             for r in &due_ranges {
                 if r.host_s - self.body_prior_host_s > BODY_PRIOR_SPACING_S {
                     batch.push((r.host_s, BodyMeasurement::VelocityPrior));
-                    pair_of.push(None); // counted nowhere: a pseudo-measurement, not a range
                     self.body_prior_host_s = r.host_s;
                 }
                 let nlos = r.quality != 0 && r.quality < self.config.nlos_quality_threshold;
                 let sigma = if nlos { self.config.range_sigma_nlos_m } else { self.config.range_sigma_los_m };
                 batch.push((r.host_s, BodyMeasurement::Range { pair: r.pair, distance_m: r.distance_m, variance_m2: sigma * sigma }));
-                pair_of.push(Some((r.pair, r.host_s)));
             }
-            for (outcome, pair) in body.measure_all_at(&batch).into_iter().zip(pair_of) {
-                let Some((pair, host_s)) = pair else { continue };
+            for (&(host_s, m), outcome) in batch.iter().zip(body.measure_all_at(&batch)) {
+                // The velocity prior is a pseudo-measurement, counted nowhere.
+                let BodyMeasurement::Range { pair, .. } = m else { continue };
                 let state = &mut self.pairs[pair.index()];
                 match outcome {
                     Ok(o) if o.is_fused() => {
