@@ -183,11 +183,13 @@ impl<F: Replayable> Replayed<F> {
         Ok(outcome)
     }
 
-    /// Fuses several measurements, each at its own time, as [`Replayed::measure_at`] one
-    /// after the other in time order would (ties in the order given), but replaying the
-    /// steps since the earliest only once: a ranging round's 15 ranges, 40–90 ms late,
-    /// cost one replay instead of 15. Returns each measurement's outcome, in the order
-    /// given; a measurement that fails leaves the state as if it had not been given.
+    /// Fuses several measurements, each at its own time (in time order, ties in the order
+    /// given): at or after the newest prediction at once, within [`REPLAY_WINDOW_S`]
+    /// before it in place, older on arrival; the steps since the earliest placed one are
+    /// replayed once, so a ranging round's 15 ranges, 40–90 ms late, cost one replay
+    /// instead of 15. Returns each measurement's outcome, in the order given. A
+    /// measurement that fails is not fused or logged; if none of the placed ones is
+    /// fused, filter and log stay exactly as they were.
     pub fn measure_all_at(&mut self, measurements: &[(f64, F::Measurement)]) -> Vec<Result<UpdateOutcome, EkfError>> {
         let mut results: Vec<Result<UpdateOutcome, EkfError>> = vec![Err(EkfError::Diverged); measurements.len()];
         let mut order: Vec<usize> = (0..measurements.len()).collect();
