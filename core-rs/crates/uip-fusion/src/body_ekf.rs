@@ -58,13 +58,12 @@ type StateVec = Vector<STATE_DIM>;
 /// six ranges, and the dense products were most of its time.
 #[derive(Debug, Clone, Copy)]
 struct SparseRow {
-    index: [usize; 6],
-    value: [f64; 6],
+    entries: [(usize, f64); 6],
     len: usize,
 }
 
 impl SparseRow {
-    const EMPTY: SparseRow = SparseRow { index: [0; 6], value: [0.0; 6], len: 0 };
+    const EMPTY: SparseRow = SparseRow { entries: [(0, 0.0); 6], len: 0 };
 
     fn unit(i: usize) -> Self {
         let mut row = Self::EMPTY;
@@ -73,31 +72,38 @@ impl SparseRow {
     }
 
     fn push_entry(&mut self, i: usize, v: f64) {
-        self.index[self.len] = i;
-        self.value[self.len] = v;
+        self.entries[self.len] = (i, v);
         self.len += 1;
     }
 
-    fn entries(&self) -> impl Iterator<Item = (usize, f64)> + '_ {
-        self.index[..self.len].iter().copied().zip(self.value[..self.len].iter().copied())
+    /// `(index, value)` in the order they were pushed.
+    fn entries(&self) -> &[(usize, f64)] {
+        &self.entries[..self.len]
+    }
+
+    /// The entries in increasing index order, as [`Mat::joseph_update`] takes them.
+    fn by_index(&self) -> Self {
+        let mut sorted = *self;
+        sorted.entries[..self.len].sort_unstable_by_key(|&(i, _)| i);
+        sorted
     }
 
     /// `P h`.
     fn times(&self, p: &Mat<STATE_DIM>) -> StateVec {
-        core::array::from_fn(|i| self.entries().map(|(j, v)| p.0[i][j] * v).sum())
+        core::array::from_fn(|i| self.entries().iter().map(|&(j, v)| p.0[i][j] * v).sum())
     }
 
     /// `hᵀ v`.
     fn dot(&self, v: &StateVec) -> f64 {
-        self.entries().map(|(j, h)| h * v[j]).sum()
+        self.entries().iter().map(|&(j, h)| h * v[j]).sum()
     }
 
-    fn dense(&self) -> StateVec {
-        let mut h = [0.0; STATE_DIM];
-        for (j, v) in self.entries() {
-            h[j] = v;
-        }
-        h
+    /// `hᵀ P h`, from the entries of `P h` that `h` reads: the same sums as
+    /// `self.dot(&self.times(p))`, in the same order, without the other 24 rows (the
+    /// filter reads 15 distance variances a frame).
+    fn quadratic_form(&self, p: &Mat<STATE_DIM>) -> f64 {
+        let row = |i: usize| -> f64 { self.entries().iter().map(|&(j, v)| p.0[i][j] * v).sum() };
+        self.entries().iter().map(|&(i, h)| h * row(i)).sum()
     }
 }
 
@@ -212,7 +218,7 @@ impl BodyEkf {
     /// Variance of [`BodyEkf::distance_m`], m² (first order).
     #[must_use]
     pub fn distance_variance_m2(&self, pair: Pair) -> f64 {
-        self.range_jacobian(pair).map_or(f64::INFINITY, |(h, _)| h.dot(&h.times(&self.p)))
+        self.range_jacobian(pair).map_or(f64::INFINITY, |(h, _)| h.quadratic_form(&self.p))
     }
 
     /// Dead-reckons `dt_s` ahead with every node's gravity-free world acceleration, m/s²
@@ -238,14 +244,17 @@ impl BodyEkf {
                 x[VEL + s + axis] += dt_s * a[axis];
             }
         }
-        // F P Fᵀ with F = [[I, dt I], [0, I]], by blocks (O(N²)).
-        let old = &self.p.0;
-        let mut p = self.p;
+        // F P Fᵀ with F = [[I, dt I], [0, I]], by blocks (O(N²)), in place: each new
+        // (i, j), (i, V+j), (V+i, j) entry reads only the old values of these three and
+        // (V+i, V+j), which keeps its value. The old P is kept to be restored on failure.
+        let before = self.p;
+        let p = &mut self.p.0;
         for i in 0..VEL {
             for j in 0..VEL {
-                p.0[i][j] = old[i][j] + dt_s * (old[i][VEL + j] + old[VEL + i][j]) + dt_s * dt_s * old[VEL + i][VEL + j];
-                p.0[i][VEL + j] = old[i][VEL + j] + dt_s * old[VEL + i][VEL + j];
-                p.0[VEL + i][j] = old[VEL + i][j] + dt_s * old[VEL + i][VEL + j];
+                let (pp, pv, vp, vv) = (p[i][j], p[i][VEL + j], p[VEL + i][j], p[VEL + i][VEL + j]);
+                p[i][j] = pp + dt_s * (pv + vp) + dt_s * dt_s * vv;
+                p[i][VEL + j] = pv + dt_s * vv;
+                p[VEL + i][j] = vp + dt_s * vv;
             }
         }
         // Q: node k's relative acceleration error is e_k − e_pelvis, so
@@ -257,19 +266,18 @@ impl BodyEkf {
                 let c = if k == l { 2.0 * var } else { var };
                 for axis in 0..3 {
                     let (pk, pl) = (3 * k + axis, 3 * l + axis);
-                    p.0[pk][pl] += wx * wx * c;
-                    p.0[pk][VEL + pl] += wx * wv * c;
-                    p.0[VEL + pk][pl] += wv * wx * c;
-                    p.0[VEL + pk][VEL + pl] += wv * wv * c;
+                    p[pk][pl] += wx * wx * c;
+                    p[pk][VEL + pl] += wx * wv * c;
+                    p[VEL + pk][pl] += wv * wx * c;
+                    p[VEL + pk][VEL + pl] += wv * wv * c;
                 }
             }
         }
-        let Some(p) = p.symmetrized_covariance() else { return Err(EkfError::Diverged) };
-        if x.iter().any(|v| !v.is_finite()) {
+        if !self.p.symmetrize_covariance() || x.iter().any(|v| !v.is_finite()) {
+            self.p = before;
             return Err(EkfError::Diverged);
         }
         self.x = x;
-        self.p = p;
         Ok(())
     }
 
@@ -307,7 +315,7 @@ impl BodyEkf {
         }
         let Some((h, length)) = self.range_jacobian(pair) else { return Ok(UpdateOutcome::Skipped) };
         let innovation = distance_m - length;
-        let s = h.dot(&h.times(&self.p)) + variance_m2;
+        let s = h.quadratic_form(&self.p) + variance_m2;
         let nis = innovation * innovation / s;
         if !nis.is_finite() {
             return Err(EkfError::Diverged);
@@ -395,15 +403,17 @@ impl BodyEkf {
             return Err(EkfError::Diverged);
         }
         let k = ph.map(|v| v / s);
-        let Some(p) = self.p.joseph_update(&k, &h.dense(), variance).symmetrized_covariance() else {
-            return Err(EkfError::Diverged);
-        };
         let x: StateVec = core::array::from_fn(|i| self.x[i] + innovation * k[i]);
         if x.iter().any(|v| !v.is_finite()) {
             return Err(EkfError::Diverged);
         }
+        let before = self.p;
+        self.p.joseph_update(&k, h.by_index().entries(), variance);
+        if !self.p.symmetrize_covariance() {
+            self.p = before;
+            return Err(EkfError::Diverged);
+        }
         self.x = x;
-        self.p = p;
         Ok(())
     }
 }
@@ -527,6 +537,12 @@ mod tests {
         assert!(rms(&filtered) < 0.3 * rms(&raw), "filtered {} raw {}", rms(&filtered), rms(&raw));
         let pair = Pair::all().next().unwrap();
         assert!(f.distance_variance_m2(pair) < 0.083f64.powi(2) / 4.0);
+        // The short form of a range's hᵀ P h is the long one to the bit, on a P with
+        // every node correlated with every other.
+        for pair in Pair::all() {
+            let (h, _) = f.range_jacobian(pair).unwrap();
+            assert_eq!(h.quadratic_form(&f.p).to_bits(), h.dot(&h.times(&f.p)).to_bits(), "{pair:?}");
+        }
     }
 
     #[test]

@@ -142,50 +142,50 @@ impl<const N: usize> Mat<N> {
         m
     }
 
-    /// The matrix averaged with its transpose when it can be a covariance (finite,
-    /// non-negative diagonal), else `None`: the filter's per-step check in one pass
-    /// (symmetry then holds by construction).
+    /// Averages the matrix with its transpose in place and says whether it can be a
+    /// covariance (finite, non-negative diagonal): the filters' per-step check in one pass
+    /// (symmetry then holds by construction). On `false` the contents are unspecified;
+    /// callers keep the matrix they had.
     #[must_use]
-    pub fn symmetrized_covariance(&self) -> Option<Self> {
-        let mut m = *self;
+    pub fn symmetrize_covariance(&mut self) -> bool {
         let mut ok = true;
         for i in 0..N {
             ok &= self.0[i][i].is_finite() && self.0[i][i] >= 0.0;
             for j in i + 1..N {
                 let a = 0.5 * (self.0[i][j] + self.0[j][i]);
                 ok &= a.is_finite();
-                m.0[i][j] = a;
-                m.0[j][i] = a;
+                self.0[i][j] = a;
+                self.0[j][i] = a;
             }
         }
-        ok.then_some(m)
+        ok
     }
 
-    /// Joseph-form measurement update `(I − k hᵀ) P (I − k hᵀ)ᵀ + r k kᵀ` of `P = self`,
-    /// by its rank-one structure: `M = P − k (hᵀP)`, then `M − (M h) kᵀ + r k kᵀ`, O(N²)
-    /// instead of two dense O(N³) products (the hot path of every range update). Still the
-    /// congruence plus a PSD term, so it keeps the Joseph form's robustness to rounding.
-    #[must_use]
-    pub fn joseph_update(&self, k: &Vector<N>, h: &Vector<N>, r: f64) -> Self {
-        let mut ht_p = [0.0; N]; // hᵀ P
-        for (row, hi) in self.0.iter().zip(h) {
-            for (o, e) in ht_p.iter_mut().zip(row) {
+    /// Joseph-form measurement update `P ← (I − k hᵀ) P (I − k hᵀ)ᵀ + r k kᵀ` of `P = self`,
+    /// in place, by its rank-one structure: `M = P − k (hᵀP)`, then `M − (M h) kᵀ + r k kᵀ`,
+    /// O(N²) instead of two dense O(N³) products (the hot path of every range update).
+    /// Still the congruence plus a PSD term, so it keeps the Joseph form's robustness to
+    /// rounding. `h` is given by its entries `(index, value)` in increasing index order:
+    /// a range's row touches six of the body filter's 30 states, and the products with
+    /// `h` then cost 6 N instead of N² (the zeros left out add nothing to the sums).
+    pub fn joseph_update(&mut self, k: &Vector<N>, h: &[(usize, f64)], r: f64) {
+        let mut ht_p = [0.0; N]; // hᵀ P, from P before the update
+        for &(i, hi) in h {
+            for (o, e) in ht_p.iter_mut().zip(&self.0[i]) {
                 *o += hi * e;
             }
         }
-        let mut m = *self;
-        for (row, ki) in m.0.iter_mut().zip(k) {
+        // Row by row: a row of M needs only hᵀP and P's same row, and the row's
+        // (M h) only the row of M.
+        for (row, ki) in self.0.iter_mut().zip(k) {
             for (e, c) in row.iter_mut().zip(&ht_p) {
                 *e -= ki * c;
             }
-        }
-        for (row, ki) in m.0.iter_mut().zip(k) {
-            let mh: f64 = row.iter().zip(h).map(|(e, hj)| e * hj).sum();
+            let mh: f64 = h.iter().map(|&(j, hj)| row[j] * hj).sum();
             for (e, kj) in row.iter_mut().zip(k) {
                 *e += (r * ki - mh) * kj;
             }
         }
-        m
     }
 
     /// True when every element is finite.
@@ -195,7 +195,7 @@ impl<const N: usize> Mat<N> {
     }
 
     /// True when finite and symmetric with a non-negative diagonal (necessary for a
-    /// covariance; tests only, the filter uses [`Mat::symmetrized_covariance`]).
+    /// covariance; tests only, the filters use [`Mat::symmetrize_covariance`]).
     #[cfg(test)]
     #[must_use]
     pub(crate) fn looks_like_covariance(&self) -> bool {
@@ -238,16 +238,27 @@ mod tests {
         assert!(o.looks_like_covariance());
         assert!(!a.looks_like_covariance());
         assert!(a.symmetrized().symmetrized() == a.symmetrized());
-        assert_eq!(o.symmetrized_covariance(), Some(o.symmetrized()));
+        let mut asym = o;
+        asym.0[1][3] += 0.25;
+        assert!(asym.symmetrize_covariance());
+        assert_eq!(asym, {
+            let mut s = o;
+            s.0[1][3] += 0.25;
+            s.symmetrized()
+        });
         let mut neg = o;
         neg.0[2][2] = -1.0;
-        assert_eq!(neg.symmetrized_covariance(), None);
+        assert!(!neg.symmetrize_covariance());
         let mut nan = o;
         nan.0[1][4] = f64::NAN;
-        assert_eq!(nan.symmetrized_covariance(), None);
+        assert!(!nan.symmetrize_covariance());
         let mut m = Mat::<9>::ZERO;
         m.set_block(6, 3, [DVec3::X, DVec3::Y, DVec3::Z]);
         assert_eq!((m.get(6, 3), m.get(7, 4), m.get(8, 5), m.get(6, 4)), (1.0, 1.0, 1.0, 0.0));
+    }
+
+    fn dense_entries<const N: usize>(h: &Vector<N>) -> [(usize, f64); N] {
+        core::array::from_fn(|i| (i, h[i]))
     }
 
     #[test]
@@ -262,7 +273,13 @@ mod tests {
         let k = ph.map(|v| v / s);
         let i_kh = Mat::identity().add(&Mat::outer(&k, &h, -1.0));
         let dense = i_kh.mul(&p).mul(&i_kh.transpose()).add(&Mat::outer(&k, &k, r));
-        let fast = p.joseph_update(&k, &h, r);
+        let mut fast = p;
+        fast.joseph_update(&k, &dense_entries(&h), r);
+        // Left out, the zeros of h change nothing, to the bit.
+        let mut sparse = p;
+        let nonzero: Vec<(usize, f64)> = h.iter().copied().enumerate().filter(|&(_, v)| v != 0.0).collect();
+        sparse.joseph_update(&k, &nonzero, r);
+        assert_eq!(sparse, fast);
         let scale = p.0.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
         for i in 0..6 {
             for j in 0..6 {

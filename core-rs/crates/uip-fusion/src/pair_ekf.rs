@@ -444,9 +444,10 @@ impl PairEkf {
                 q.0[k][k] = rw;
             }
         }
-        let Some(p) = propagate(&self.p, dt_s, decay).add(&q).symmetrized_covariance() else {
+        let mut p = propagate(&self.p, dt_s, decay).add(&q);
+        if !p.symmetrize_covariance() {
             return Err(EkfError::Diverged);
-        };
+        }
         if !x.is_finite() || !v.is_finite() {
             return Err(EkfError::Diverged);
         }
@@ -502,7 +503,8 @@ impl PairEkf {
                 row[j] = a[j][0] * r[0] + a[j][1] * r[1] + a[j][2] * r[2];
             }
         }
-        if let Some(p) = Covariance::from_rows(m).symmetrized_covariance() {
+        let mut p = Covariance::from_rows(m);
+        if p.symmetrize_covariance() {
             self.p = p;
         }
     }
@@ -734,9 +736,11 @@ impl PairEkf {
             return Err(EkfError::Diverged);
         }
         let k = ph.map(|v| v / s);
-        let Some(p) = self.p.joseph_update(&k, h, variance).symmetrized_covariance() else {
+        let mut p = self.p;
+        p.joseph_update(&k, &core::array::from_fn::<_, STATE_DIM, _>(|i| (i, h[i])), variance);
+        if !p.symmetrize_covariance() {
             return Err(EkfError::Diverged);
-        };
+        }
         let x = self.x + innovation * DVec3::new(k[0], k[1], k[2]);
         let v = self.v + innovation * DVec3::new(k[3], k[4], k[5]);
         let b = self.b + innovation * DVec3::new(k[6], k[7], k[8]);
