@@ -74,6 +74,10 @@ PAIRS = [(a, b) for i, a in enumerate(SENSORS) for b in SENSORS[i + 1:]]
 SEGMENT_JOINT = [18, 19, 4, 5, 15, 0]
 FOOT_JOINTS = [10, 11]  # l_foot, r_foot
 FPS = 60
+# A joint centre accelerating faster than this (100 g) is a capture glitch (a marker swap,
+# a joint flipped for a frame), not motion: a punch or a sprint's foot strike stays far
+# below it. Clips over it are reported by the build (`suspect_clips`), not changed.
+NONPHYSICAL_JOINT_ACC_MPS2 = 1000.0
 
 
 @dataclass
@@ -366,10 +370,23 @@ def process_clip(job):
         arrays = targets(motion, sim, frames, normaliser_m, height, cfg)
     except (ValueError, RuntimeError, OSError, KeyError) as e:
         return {"name": name, "reason": str(e)}, None
+    peak, peak_frame = peak_joint_acceleration(arrays["joint_pos_world"])
     meta = {"name": name, "frames": int(arrays["model_input"].shape[0]), "mirrored": mirrored, "reversed": backwards,
             "speed": round(speed, 4), "height_m": round(height, 4), "seed": seed, "skeleton": motion.skeleton,
-            "tpose_heading_rad": round(float(sim["tpose_heading_rad"]), 6)}
+            "tpose_heading_rad": round(float(sim["tpose_heading_rad"]), 6),
+            "peak_joint_acc_mps2": round(peak, 1), "peak_joint_acc_frame": peak_frame}
     return meta, arrays
+
+
+def peak_joint_acceleration(joint_pos: np.ndarray) -> tuple[float, int]:
+    """The largest acceleration of any joint (second difference at FPS, m/s^2) of a clip's
+    joint positions (T, J, 3), and the frame it is at (0, 0 for under three frames)."""
+    if len(joint_pos) < 3:
+        return 0.0, 0
+    p = joint_pos.astype(np.float64)
+    acc = np.linalg.norm(p[2:] - 2 * p[1:-1] + p[:-2], axis=-1).max(axis=-1) * FPS * FPS  # (T - 2,)
+    frame = int(acc.argmax())
+    return float(acc[frame]), frame + 1
 
 
 def import_amass_npz(path: Path, name: str):
@@ -611,9 +628,10 @@ def build_split(split: str, out: Path, cfg: BuildConfig, workers: int, limit: in
 def write_meta(dest: Path, split: str, label: str, clips: list, skipped: list, writer: ShardWriter, cfg: BuildConfig,
                config_key: str, limit: int | None, t0: float, extra: dict) -> dict:
     total = sum(c["frames"] for c in clips)
+    suspect = [c["name"] for c in clips if c.get("peak_joint_acc_mps2", 0.0) > NONPHYSICAL_JOINT_ACC_MPS2]
     meta = {
         "format": FORMAT, "split": split, "label": label, "fps": FPS, "sensors": SENSORS, "pairs": PAIRS,
-        "clips": clips, "skipped": skipped, "total_frames": total,
+        "clips": clips, "skipped": skipped, "suspect_clips": suspect, "total_frames": total,
         "shards": [{"file": f"shard-{i:04d}.npz", "bytes": b, "sha256": d}
                    for i, (b, d) in enumerate(zip(writer.sizes, writer.digests))],
         "builder": {"git": git_sha(), "config": dataclasses.asdict(cfg), "config_key": config_key,
@@ -623,6 +641,13 @@ def write_meta(dest: Path, split: str, label: str, clips: list, skipped: list, w
     mb = sum(writer.sizes) / 2**20
     print(f"{label}: {len(clips)} clips, {total} frames ({total / FPS / 60:.1f} min), "
           f"{len(writer.sizes)} shards, {mb:.0f} MiB, {len(skipped)} skipped, {time.time() - t0:.0f} s")
+    if suspect:
+        peaks = {c["name"]: c for c in clips}
+        print(f"  {len(suspect)} clips with a joint accelerating over {NONPHYSICAL_JOINT_ACC_MPS2:.0f} m/s^2 "
+              f"(capture glitches; kept, listed in meta.json suspect_clips):")
+        for name in suspect[:10]:
+            c = peaks[name]
+            print(f"    {name}: {c['peak_joint_acc_mps2']:.0f} m/s^2 at frame {c['peak_joint_acc_frame']}")
     return meta
 
 
