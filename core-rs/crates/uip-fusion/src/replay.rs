@@ -11,11 +11,15 @@
 //! own time goes where it belongs: the filter is restored to the state before it, the
 //! measurement is fused, and the predictions since (and any other measurement of the
 //! window) are applied again. This is exact for an EKF (the same steps in the right
-//! order) and adds no output latency. Each logged input keeps the filter as it was
+//! order) and adds no output latency. Each logged prediction keeps the filter as it was
 //! before it, so a late range replays only the steps after its own time (the 40–90 ms
 //! of its delay, 3–6 steps), not the whole window: replaying from the window's start
-//! made the fusion 6.6x slower (`npm run bench`, docs/results/performance.md). One
-//! implementation for both filters: [`ReplayPairEkf`] and [`crate::body_ekf`]'s.
+//! made the fusion 6.6x slower (`npm run bench`, docs/results/performance.md). A logged
+//! measurement keeps no copy: the state before it is the last prediction's copy with the
+//! measurements between applied again, the same arithmetic and so the same state to the
+//! bit. The body filter fuses about seven measurements a frame for its one prediction,
+//! and each copy holds 7 KB of covariance. One implementation for both filters:
+//! [`ReplayPairEkf`] and [`crate::body_ekf`]'s.
 
 use std::collections::VecDeque;
 
@@ -75,11 +79,20 @@ impl<I: Copy, M: Copy> Event<I, M> {
     }
 }
 
-/// One logged input and the filter as it was before it.
+/// One logged input, and for a prediction the filter as it was before it (boxed: a
+/// replay moves the log's tail).
 #[derive(Debug, Clone, PartialEq)]
 struct Logged<F: Replayable> {
-    before: F,
+    before: Option<Box<F>>,
     event: Event<F::Input, F::Measurement>,
+}
+
+impl<F: Replayable> Logged<F> {
+    /// `event`, about to be applied to `state`.
+    fn new(event: Event<F::Input, F::Measurement>, state: &F) -> Self {
+        let before = matches!(event, Event::Predict { .. }).then(|| Box::new(state.clone()));
+        Logged { before, event }
+    }
 }
 
 /// A filter on a time line, fusing measurements at their own time (module docs).
@@ -87,7 +100,12 @@ struct Logged<F: Replayable> {
 pub struct Replayed<F: Replayable> {
     /// Time of the state before the oldest logged input, s.
     anchor_time_s: f64,
-    /// Inputs since the anchor, in time order, each with the state before it.
+    /// The state before the oldest logged input is `origin` with `origin_events`
+    /// applied: the copy of the last prediction dropped from the log, and the inputs
+    /// dropped since (needed only to replay from before the log's first prediction).
+    origin: F,
+    origin_events: Vec<Event<F::Input, F::Measurement>>,
+    /// Inputs since the anchor, in time order.
     events: VecDeque<Logged<F>>,
     /// The filter with every logged input applied: as of `time_s`.
     current: F,
@@ -122,7 +140,15 @@ impl<F: Replayable> Replayed<F> {
     /// Starts the time line at `time_s` with `filter`.
     #[must_use]
     pub fn new(filter: F, time_s: f64) -> Self {
-        Replayed { anchor_time_s: time_s, events: VecDeque::new(), current: filter, time_s, stale_ranges: 0 }
+        Replayed {
+            anchor_time_s: time_s,
+            origin: filter.clone(),
+            origin_events: Vec::new(),
+            events: VecDeque::new(),
+            current: filter,
+            time_s,
+            stale_ranges: 0,
+        }
     }
 
     /// The filter as of the newest prediction.
@@ -151,9 +177,9 @@ impl<F: Replayable> Replayed<F> {
     pub fn predict_with(&mut self, time_s: f64, input: F::Input) -> Result<(), EkfError> {
         let dt = time_s - self.time_s;
         let event = Event::Predict { t_end: time_s, dt, input };
-        let before = self.current.clone();
+        let logged = Logged::new(event, &self.current);
         event.apply(&mut self.current)?;
-        self.events.push_back(Logged { before, event });
+        self.events.push_back(logged);
         self.time_s = time_s;
         self.trim();
         Ok(())
@@ -177,9 +203,8 @@ impl<F: Replayable> Replayed<F> {
             self.stale_ranges += 1;
         }
         let t = time_s.max(self.time_s);
-        let before = self.current.clone();
         let outcome = self.current.measure(&m)?;
-        self.events.push_back(Logged { before, event: Event::Measure { t, m } });
+        self.events.push_back(Logged { before: None, event: Event::Measure { t, m } });
         Ok(outcome)
     }
 
@@ -232,11 +257,16 @@ impl<F: Replayable> Replayed<F> {
             merged.push((Event::Measure { t, m: measurements[i].1 }, Some(i)));
         }
         merged.extend(pending.into_iter().chain(tail).map(|e| (e, None)));
-        let mut replayed = self.events[at].before.clone();
+        let Ok(mut replayed) = self.state_before(at) else {
+            for &i in order {
+                results[i] = Err(EkfError::Diverged);
+            }
+            return results;
+        };
         let mut logged = Vec::with_capacity(merged.len());
         let mut fused_any = false;
         for (event, index) in merged {
-            let before = replayed.clone();
+            let entry = Logged::new(event, &replayed);
             match (event.apply(&mut replayed), index) {
                 (Ok(outcome), Some(i)) => {
                     results[i] = outcome.ok_or(EkfError::Diverged);
@@ -250,7 +280,7 @@ impl<F: Replayable> Replayed<F> {
                 // Replayed steps fail only where they failed the first time.
                 (_, None) => {}
             }
-            logged.push(Logged { before, event });
+            logged.push(entry);
         }
         if !fused_any {
             // Keep the log as it was, not its replay with prediction steps split.
@@ -263,14 +293,44 @@ impl<F: Replayable> Replayed<F> {
         results
     }
 
-    /// Forgets inputs older than the window: the oldest kept one's `before` is the anchor.
+    /// The filter as it was before `events[at]`: the nearest logged prediction's copy at
+    /// or before it (or the origin) with the inputs from there to `at` applied again.
+    ///
+    /// # Errors
+    /// None in practice: each input applied again succeeded the first time on the same
+    /// state.
+    fn state_before(&self, at: usize) -> Result<F, EkfError> {
+        let copy = self.events.range(..=at).enumerate().rev().find_map(|(k, l)| l.before.as_deref().map(|b| (k, b)));
+        let (mut state, from) = match copy {
+            Some((k, before)) => (before.clone(), k),
+            None => {
+                let mut state = self.origin.clone();
+                for event in &self.origin_events {
+                    event.apply(&mut state)?;
+                }
+                (state, 0)
+            }
+        };
+        for l in self.events.range(from..at) {
+            l.event.apply(&mut state)?;
+        }
+        Ok(state)
+    }
+
+    /// Forgets inputs older than the window: the time of the newest forgotten one is the
+    /// anchor, and the state there stays reachable from the origin.
     fn trim(&mut self) {
         while let Some(l) = self.events.front() {
             if l.event.time() >= self.time_s - REPLAY_WINDOW_S {
                 break;
             }
             self.anchor_time_s = l.event.time();
-            self.events.pop_front();
+            let Some(l) = self.events.pop_front() else { break };
+            if let Some(before) = l.before {
+                self.origin = *before;
+                self.origin_events.clear();
+            }
+            self.origin_events.push(l.event);
         }
     }
 }
@@ -407,6 +467,42 @@ mod tests {
         assert_eq!(f.update_range(0.4567, f64::NAN, 0.01), Err(EkfError::NonFiniteInput));
         assert_eq!(f.measure_all_at(&[(0.4567, (f64::NAN, 0.01)), (0.46, (0.5, -1.0))]).iter().filter(|r| r.is_err()).count(), 2);
         assert_eq!(f, before);
+    }
+
+    #[test]
+    fn a_replay_from_before_the_first_logged_prediction_starts_from_the_origin() {
+        // Steps of 20 ms, each followed by a range fused on arrival 15 ms into it: once
+        // the window has cut between a prediction and its range, the log starts with a
+        // range (which keeps no copy of the state), and a late range just before it
+        // starts its replay from the last prediction dropped. The result is the same
+        // inputs applied in time order, to the bit.
+        let dt = 0.02;
+        let range = |t: f64| (x(t).length(), 0.05f64.powi(2));
+        let mut punctual = PairEkf::new(x(0.0), config()).unwrap();
+        let mut late = ReplayPairEkf::new(PairEkf::new(x(0.0), config()).unwrap(), 0.0);
+        let steps = 40;
+        let cut = (steps as f64 - 12.5) * dt; // the window's start after the last step
+        let late_t = (steps - 13) as f64 * dt + 0.012;
+        for k in 1..=steps {
+            let t = k as f64 * dt;
+            let acc = a(t - dt / 2.0);
+            punctual.predict(t - (k - 1) as f64 * dt, DVec3::ZERO, acc).unwrap(); // the step the time line takes
+            late.predict_to(t, DVec3::ZERO, acc).unwrap();
+            if k == steps - 13 {
+                let (d, v) = range(late_t);
+                punctual.update_range(d, v).unwrap();
+            }
+            let (d, v) = range(t + 0.015);
+            punctual.update_range(d, v).unwrap();
+            late.update_range(t + 0.015, d, v).unwrap();
+        }
+        assert!(late.events.front().is_some_and(|l| l.before.is_none() && l.event.time() >= cut));
+        assert!(late_t >= late.anchor_time_s && late_t < late.events[0].event.time());
+        let (d, v) = range(late_t);
+        assert!(late.update_range(late_t, d, v).unwrap().is_fused());
+        assert_eq!(late.stale_ranges(), 0);
+        assert_eq!(late.filter().relative_position_m(), punctual.relative_position_m());
+        assert_eq!(late.filter().covariance(), punctual.covariance());
     }
 
     #[test]
