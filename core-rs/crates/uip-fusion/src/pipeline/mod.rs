@@ -50,6 +50,14 @@ pub const MIN_MODEL_RATE_HZ: f64 = 10.0;
 /// See [`MIN_MODEL_RATE_HZ`].
 pub const MAX_MODEL_RATE_HZ: f64 = 240.0;
 
+/// Link quality below which a range counts as occluded: Eq. 11 counts a link as occluded
+/// from an occluded fraction of 0.2, and the link-quality byte falls from 230 in the clear
+/// by 150 per unit of occluded fraction (`docs/simulator.md`), to 200 at 0.2. At 128, links
+/// 0.2-0.68 occluded were fused with line-of-sight confidence, and on three sets of 150
+/// train clips the body filter's distances were 1.7 % further off. Real nodes report the
+/// DW1000's first-path power fraction in this byte: calibrate it against this.
+pub const NLOS_QUALITY_THRESHOLD: u8 = 200;
+
 /// Settings of a [`Pipeline`]. There is no IMU rate: each node's sample period comes
 /// from its own time stamps.
 #[derive(Debug, Clone)]
@@ -75,7 +83,8 @@ pub struct PipelineConfig {
     pub range_sigma_los_m: f64,
     /// See `range_sigma_los_m`.
     pub range_sigma_nlos_m: f64,
-    /// Link quality (0..=255) below which a range is treated as occluded.
+    /// Link quality (0..=255) below which a range is treated as occluded (its noise
+    /// `range_sigma_nlos_m`). Default [`NLOS_QUALITY_THRESHOLD`].
     pub nlos_quality_threshold: u8,
     /// Re-estimate a lost heading from the body ([`Heading`]); off, a lost heading stays
     /// lost until the next T-pose.
@@ -94,7 +103,7 @@ impl Default for PipelineConfig {
             body_filter: None,
             range_sigma_los_m: LOS_RANGE_STD_M,
             range_sigma_nlos_m: NLOS_RANGE_STD_M,
-            nlos_quality_threshold: 128,
+            nlos_quality_threshold: NLOS_QUALITY_THRESHOLD,
             reestimate_heading: true,
         }
     }
