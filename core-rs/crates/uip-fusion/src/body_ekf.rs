@@ -11,10 +11,9 @@
 //! acceleration. The 15 distances between six points fix their shape up to a rotation:
 //! 12 of the state's 15 position degrees of freedom are observed at every ranging round,
 //! so acceleration errors no longer pile up in the directions the ranges cannot see.
-//! In the realistic simulation, on three train clips × two seeds with the pipeline's
-//! accelerations and every range fused at its own time, this filter's distances are
-//! 3.5 cm RMSE off against the pair filters' 5.4 cm (raw ranges 8.7 cm;
-//! `tests/realistic.rs`, `body_vs_pair`).
+//! In the realistic simulation, through the pipeline over the test split, this filter's
+//! distances are 3.87 cm RMSE off against the pair filters' 4.81 cm (raw ranges about
+//! 8 cm; `docs/results/pose.md`; per clip and seed: `tests/realistic.rs`, `body_vs_pair`).
 //!
 //! # Model
 //! State `[p_0 … p_4, v_0 … v_4]` (30, world frame, m and m/s): node k's mount relative
