@@ -49,7 +49,16 @@ test('every request is same-origin', async () => {
   assert.ok(seen.some((u) => /pipeline\.worker-.*\.js$/.test(u)), 'worker script intercepted');
   assert.ok(seen.some((u) => /\.wasm$/.test(u)), 'wasm core (fetched by the worker) intercepted');
   assert.ok(seen.some((u) => u.endsWith('/demo/cmu-02_01.uipraw.gz')), 'demo stream intercepted');
-  assert.equal(seen.length, app.server.requests.length, 'every request the server got was intercepted');
+  // Every request the server got was intercepted, but the page's favicon: Chromium fetches
+  // it outside the page and Playwright leaves it out of interception on purpose
+  // (microsoft/playwright#7493), so whether routing sees it is a race. It is same-origin
+  // either way: the server above got it.
+  const favicon = new URL(await page.getAttribute('link[rel=icon]', 'href'), app.server.url).pathname;
+  const count = (list, item) => list.filter((x) => x === item).length;
+  const unseen = [...new Set(app.server.requests)].filter(
+    (path) => path !== favicon && count(app.server.requests, path) > count(seen, origin + path),
+  );
+  assert.deepEqual(unseen, [], 'every request the server got was intercepted, as often as it got it');
   assert.deepEqual(errors, []);
   await context.close();
 });
